@@ -338,3 +338,62 @@ def test_params_file_is_accepted(ros_context) -> None:
             defaults.destroy_node()
     finally:
         node.destroy_node()
+
+
+def test_tripped_watchdog_answers_each_state_with_zero(harness) -> None:
+    """A dead controller: once tripped, every new state is answered at its own stamp with
+    zero torque (a lockstep plant keeps stepping); the first wrench ends it."""
+    h = harness
+    h.set_clock(4.0)
+    h.send_state(4.0)
+    assert h.spin_until(lambda: h.alloc.has_state)
+    h.send_wrench(4.0, -1500.0)
+    h.answer(4.0)
+    h.set_clock(4.2)
+    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+    for t in (4.201, 4.202):
+        h.send_state(t)
+        torque, _ = h.answer(t)
+        assert list(torque.effort) == [0.0] * 4
+    h.spin_for(0.2)
+    assert sum(m.header.stamp == stamp(4.202) for m in h.torques) == 1   # answered once
+    h.send_state(4.203)
+    h.send_wrench(4.203, -1500.0)
+    h.spin_for(0.2)
+    last = [m for m in h.torques if m.header.stamp == stamp(4.203)]
+    assert last and max(last[-1].effort) > 0.0
+
+
+def test_run_time_parameter_changes(harness) -> None:
+    """Writable: allocator.*, slip.*, watchdog_timeout, each checked as at start-up."""
+    from rclpy.parameter_client import AsyncParameterClient
+    h = harness
+    client = AsyncParameterClient(h.node, 'allocator')
+    assert client.wait_for_services(5.0)
+
+    def call(params, atomic=False):
+        f = (client.set_parameters_atomically if atomic else client.set_parameters)(params)
+        assert h.spin_until(f.done, 5.0)
+        return f.result().result if atomic else f.result().results[0]
+
+    assert call([Parameter('allocator.method', value='cls')]).successful
+    assert type(h.alloc.chain.allocator).__name__ == 'ClsAllocator'
+    refused = call([Parameter('slip.time_constant', value=0.0005)])
+    assert not refused.successful and 'slip.time_constant' in refused.reason
+    assert h.alloc.chain.limiter.params.time_constant == 0.01
+    refused = call([Parameter('allocator.mu', value=0.4), Parameter('watchdog_timeout', value=0.001)],
+                   atomic=True)
+    assert not refused.successful and 'watchdog_timeout' in refused.reason
+    assert h.alloc.params.mu == 1.0                 # the whole request refused
+    assert not call([Parameter('actuator.tau', value=0.1)]).successful   # read-only
+    # a longer watchdog: no trip at 0.1 s without a wrench any more
+    assert call([Parameter('watchdog_timeout', value=0.5)]).successful
+    h.set_clock(7.0)
+    h.send_state(7.0)
+    h.send_wrench(7.0, -1500.0)
+    h.answer(7.0)
+    h.set_clock(7.2)
+    h.spin_for(0.3)
+    assert h.alloc.watchdog_trips == 0
+    h.set_clock(7.6)
+    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)

@@ -300,3 +300,116 @@ def test_use_sim_time_can_be_switched_off(ros_context):
         assert node.get_parameter('use_sim_time').value is False
     finally:
         node.destroy_node()
+
+
+# ---- missing input: the watchdog ------------------------------------------------------------
+def _clock(h, t: float) -> None:
+    h.pub_clock.publish(Clock(clock=Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
+    target = int(round(t * 1e9))
+    assert h.spin_until(lambda: h.ctl.get_clock().now().nanoseconds == target, 5.0)
+
+
+def _ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_watchdog_zeroes_the_output_when_complete_states_stop(harness):
+    """state_timeout 0.05 s (sim time): a lost IMU stream, then no input at all, give a zero
+    wrench stamped with the clock at every check, one counted timeout; a complete state
+    brings the output back."""
+    h = harness
+    _clock(h, 1.0)
+    h.send(1.0)
+    assert h.wait_outputs(1)
+    assert h.got['wrench'][0].wrench.torque.z != 0.0
+    for k in range(1, 30):                    # 29 ms: odometry and joints, but no IMU
+        t = 1.0 + 0.001 * k
+        _clock(h, t)
+        h.send(t, parts=('odom', 'js'))
+    h.spin_until(lambda: False, 0.2)
+    assert len(h.got['wrench']) == 1 and h.ctl.counts['timeout'] == 0   # within the timeout
+    _clock(h, 1.08)
+    assert h.spin_until(lambda: len(h.got['wrench']) >= 2, 5.0)
+    w = h.got['wrench'][-1]
+    assert (w.wrench.force.y, w.wrench.torque.z) == (0.0, 0.0)
+    assert _ns(w) == 1_080_000_000
+    _clock(h, 1.2)                           # still nothing: zero again, same outage
+    assert h.spin_until(lambda: len(h.got['wrench']) >= 3, 5.0)
+    assert h.got['wrench'][-1].wrench.torque.z == 0.0
+    assert h.ctl.counts['timeout'] == 1
+    n = len(h.got['wrench'])
+    h.send(1.2)                              # a complete state again
+    assert h.spin_until(lambda: len(h.got['wrench']) > n, 5.0)
+    assert h.got['wrench'][-1].wrench.torque.z != 0.0
+    assert _ns(h.got['wrench'][-1]) == 1_200_000_000
+
+
+# ---- run-time parameter changes ------------------------------------------------------------
+FIXED_ESTIMATES = {'controller__preset': 'tuned', 'lyapunov__gamma_f': 0.0,
+                   'lyapunov__gamma_r': 0.0, 'lyapunov__cf0': 1e5, 'lyapunov__cr0': 8e4}
+
+
+@pytest.mark.parametrize('harness', [FIXED_ESTIMATES], indirect=True)
+def test_run_time_gain_change_takes_effect_at_the_next_step(harness):
+    """Eq. 16: Ur = I_z r_d_dot + h21 cf + h22 cr - D22 (r - r_d). With the estimates frozen
+    (Gamma = 0), the same state answered before and after D22 changes differs by exactly
+    -(D22' - D22)(r - r_d)."""
+    h = harness
+    car = load_preset('sedan')
+    u, r, sw, sw_rate, ax, v = 20.0, 0.1, 0.32, 1.6, 0.5, 0.3
+    r_d, _ = desired_yaw_rate(ReferenceParams.preset('tuned'), car.a + car.b, u, sw / RATIO,
+                              sw_rate / RATIO, ax + v * r, 0.9)
+    h.send(5.0)
+    assert h.wait_outputs(1)
+    result = h.ctl.set_parameters([Parameter('lyapunov.d_r', value=3e5)])[0]
+    assert result.successful, result.reason
+    h.send(5.001)
+    assert h.wait_outputs(2)
+    ur0, ur1 = (m.wrench.torque.z for m in h.got['wrench'][:2])
+    assert ur1 - ur0 == pytest.approx(-(3e5 - 1e5) * (r - r_d), rel=1e-9)
+    assert h.ctl.get_parameter('lyapunov.d_r').value == 3e5
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_run_time_changes_through_the_parameter_service(harness):
+    """What ``ros2 param set`` does: a refused value leaves everything as it was and says
+    why; an atomic request is applied as a whole or not at all; estimates are kept."""
+    from rclpy.parameter_client import AsyncParameterClient
+    h = harness
+    h.send(6.0)
+    h.send(6.001)
+    assert h.wait_outputs(2)
+    ctl = h.ctl.controller
+    held = (ctl.cf_hat, ctl.cr_hat)
+    assert held != (0.0, 0.0)
+    client = AsyncParameterClient(h.node, 'controller')
+    assert client.wait_for_services(5.0)
+
+    def call(future):
+        assert h.spin_until(future.done, 5.0)
+        res = future.result()
+        return res.results if hasattr(res, 'results') else [res.result]
+
+    ok = call(client.set_parameters([Parameter('lyapunov.d_v', value=2e6)]))
+    assert ok[0].successful and ctl.params.d_v == 2e6
+    bad = call(client.set_parameters([Parameter('reference.v_char', value=-3.0)]))
+    assert not bad[0].successful and 'v_char' in bad[0].reason
+    assert h.ctl.get_parameter('reference.v_char').value == 57.3
+    assert ctl.reference.v_char == 57.3
+    # atomic: one refused value refuses the whole request
+    both = call(client.set_parameters_atomically([Parameter('lyapunov.d_r', value=5e5),
+                                                  Parameter('lyapunov.gamma_f', value=-1.0)]))
+    assert not both[0].successful
+    assert h.ctl.get_parameter('lyapunov.d_r').value == 1e6 and ctl.params.d_r == 1e6
+    # a cross-check between two values (cf_min < cf_max), then the pair set together
+    alone = call(client.set_parameters([Parameter('lyapunov.cf_min', value=5e5)]))
+    assert not alone[0].successful and 'cf_max' in alone[0].reason
+    pair = call(client.set_parameters_atomically(
+        [Parameter('lyapunov.projection', value=True), Parameter('lyapunov.cf_max', value=1e6)]))
+    assert pair[0].successful, pair[0].reason
+    assert ctl.params.projection and ctl.params.cf_max == 1e6
+    assert (ctl.cf_hat, ctl.cr_hat) == (min(max(held[0], 0.0), 1e6), min(max(held[1], 0.0), 2.5e5))
+    # what defines the controller is read-only
+    ro = call(client.set_parameters([Parameter('controller.type', value='pi')]))
+    assert not ro[0].successful and 'read-only' in ro[0].reason
+    assert h.ctl.controller is ctl and h.ctl.parameters.applied == 2

@@ -66,6 +66,14 @@ class BrakeChain:
         #: torques sent in the last sample [N m]: they act on the wheels until the next one
         self.applied: Quad = (0.0, 0.0, 0.0, 0.0)
 
+    def retune(self, allocation: AllocationParams, slip: SlipParams) -> None:
+        """New allocation and slip-limiter parameters at run time (between two samples); the
+        actuator state, the wheel-speed history and the applied torques are kept."""
+        SlipLimiter.check(slip, self.dt)          # refuse before changing anything
+        self.allocator = make_allocator(allocation)
+        self.params = allocation
+        self.limiter.retune(slip)
+
     def reset(self) -> None:
         """Zero torque on every wheel and no history (after a watchdog timeout)."""
         self.actuator.reset()

@@ -40,7 +40,9 @@ Safety:
 * Watchdog: a timer on the node clock (``use_sim_time`` defaults to True here) checks the
   time since the last valid wrench; past ``watchdog_timeout`` the node publishes zero torque
   (stamped with the current clock) at every check and resets the actuator and slip state,
-  logging a throttled warning.
+  logging a throttled warning. While tripped it also answers every new state with zero
+  torque at the state's stamp, so that a lockstep plant keeps stepping without a controller
+  (a controller killed mid-run); the first valid wrench ends that.
 * Invalid input never reaches the brakes: a message with NaN/inf in a used field, a
   JointState with an unknown ``wheel_*``/``steer_*`` name, duplicate names, mismatched
   array lengths or missing wheels/steer joints is rejected, counted (``rejected``) and
@@ -49,20 +51,28 @@ Safety:
   wrenches ends in zero torque after the timeout. Other joint names (e.g.
   ``steering_wheel``) are ignored.
 
-Parameters (all read-only, declared with descriptors from the specs): ``allocator.*``
+Parameters (declared with descriptors from the specs): ``allocator.*``
 (:data:`~vsc_allocator.allocation.ALLOCATION_SPECS`), ``slip.*``
 (:data:`~vsc_allocator.slip_limiter.SLIP_SPECS`), ``actuator.*``
 (:data:`~vsc_allocator.actuator.ACTUATOR_SPECS`), ``control_period``,
 ``watchdog_timeout`` and the ``vehicle.*`` fields in :data:`VEHICLE_FIELDS`. Defaults in
 ``config/allocator.yaml``.
+
+Run-time changes (``ros2 param set``, the parameter services): ``allocator.*``, ``slip.*``
+and ``watchdog_timeout`` are writable. A request is checked as a whole (ranges, the slip
+time constant against the sample time, the watchdog against the control period) and refused
+with the reason, or applied between two wrenches, all values at once; the actuator state and
+the wheel-speed history are kept. ``actuator.*`` (discretised at start-up),
+``control_period`` and ``vehicle.*`` are read-only: restart the node to change them.
 """
 from __future__ import annotations
 
 import math
 import time
 from collections import deque
-from typing import Any
+from typing import Any, Callable
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -73,13 +83,13 @@ from sensor_msgs.msg import JointState
 
 from vsc_plant import interface
 from vsc_plant.paramspec import ParameterError, ParamSpec
-from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, declare, declare_vehicle,
-                                  main_for)
+from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
+                                  declare_vehicle, main_for)
 
 from vsc_allocator.actuator import ACTUATOR_SPECS, ActuatorParams
 from vsc_allocator.allocation import ALLOCATION_SPECS, AllocationParams, AllocatorCar
 from vsc_allocator.chain import BrakeChain
-from vsc_allocator.slip_limiter import SLIP_SPECS, SlipParams
+from vsc_allocator.slip_limiter import SLIP_SPECS, SlipLimiter, SlipParams
 
 #: The vehicle parameters this node reads (``vehicle.<name>``); the masses are declared
 #: together so that an override of one can be kept consistent with the others.
@@ -127,19 +137,22 @@ class AllocatorNode(Node):
         if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         vehicle = declare_vehicle(self, VEHICLE_FIELDS)
-        alloc = AllocationParams.from_mapping(declare(self, ALLOCATION_SPECS, 'allocator.'))
-        slip = SlipParams.from_mapping(declare(self, SLIP_SPECS, 'slip.'))
         act = ActuatorParams.from_mapping(declare(self, ACTUATOR_SPECS, 'actuator.'))
-        own = declare(self, NODE_SPECS)
-        self.dt: float = own['control_period']
-        self.timeout_ns = int(round(own['watchdog_timeout'] * 1e9))
-        if own['watchdog_timeout'] <= self.dt:
-            raise ParameterError(
-                f"parameter 'watchdog_timeout': {own['watchdog_timeout']} s must exceed "
-                f"control_period ({self.dt} s), or every gap between wrenches trips it")
+        self.dt: float = declare(self, NODE_SPECS[:1])['control_period']
+        # allocator.*, slip.* and watchdog_timeout may change at run time
+        live: dict[str, ParamSpec] = {}
+        values: dict[str, Any] = {}
+        for prefix, specs in (('allocator.', ALLOCATION_SPECS), ('slip.', SLIP_SPECS),
+                              ('', NODE_SPECS[1:])):
+            got = declare(self, specs, prefix, read_only=False)
+            for spec in specs:
+                live[prefix + spec.name] = spec
+                values[prefix + spec.name] = got[spec.name]
+        alloc, slip = self._check_live(values)
         self.params = alloc
         self.chain = BrakeChain(AllocatorCar.from_vehicle(vehicle), vehicle.wheel_inertia,
                                 alloc, slip, act, self.dt)
+        self.timeout_ns = int(round(values['watchdog_timeout'] * 1e9))
         self.rejected = {'wrench': 0, 'joint_states': 0, 'odom': 0}
         self.answered = 0
         self.unmatched = 0          # wrenches answered with a state of another stamp
@@ -151,6 +164,7 @@ class AllocatorNode(Node):
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
         self._last_wrench_ns: int | None = None
         self._timed_out = False
+        self._zero_answered_ns = -1     # the last state answered with zero while tripped
 
         self._pub_torque = self.create_publisher(JointState, interface.BRAKE_TORQUE, STREAM_QOS)
         self._pub_moment = self.create_publisher(Vector3Stamped, interface.ALLOCATOR_MOMENT,
@@ -159,7 +173,7 @@ class AllocatorNode(Node):
         self.create_subscription(JointState, interface.JOINT_STATES, self._on_joints,
                                  STREAM_QOS)
         self.create_subscription(Odometry, interface.ODOM, self._on_odom, STREAM_QOS)
-        self._timer = self.create_timer(0.5 * own['watchdog_timeout'], self._on_watchdog)
+        self._timer = self.create_timer(0.5 * values['watchdog_timeout'], self._on_watchdog)
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs and watchdog',
             lambda: {'answered': self.answered, 'unmatched_stamps': self.unmatched,
@@ -172,10 +186,40 @@ class AllocatorNode(Node):
         self._pending_wall = 0.0
         self._pending_timer = self.create_timer(
             PENDING_WAIT / 2, self._on_pending_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.parameters = RuntimeParameters(self, live, self._configure)
         self.get_logger().info(
             f'allocator ready: method {alloc.method}, mu {alloc.mu}, slip limiter '
             f"{'on' if slip.enabled else 'off'}, actuator lag "
             f"{act.tau if act.lag_enabled else 'off'}, dt {self.dt} s")
+
+    # ---- parameters -----------------------------------------------------------------------
+    def _check_live(self, values: dict[str, Any]) -> tuple[AllocationParams, SlipParams]:
+        """The writable parameters (full names) checked together; raises ParameterError."""
+        def group(prefix: str) -> dict[str, Any]:
+            return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
+
+        if values['watchdog_timeout'] <= self.dt:
+            raise ParameterError(
+                f"parameter 'watchdog_timeout': {values['watchdog_timeout']} s must exceed "
+                f"control_period ({self.dt} s), or every gap between wrenches trips it")
+        alloc = AllocationParams.from_mapping(group('allocator.'))
+        slip = SlipParams.from_mapping(group('slip.'))
+        SlipLimiter.check(slip, self.dt)
+        return alloc, slip
+
+    def _configure(self, values: dict[str, Any]) -> Callable[[], None]:
+        """Check a run-time change; return the switch-over (applied between two wrenches)."""
+        alloc, slip = self._check_live(values)
+        timeout = values['watchdog_timeout']
+
+        def apply() -> None:
+            self.chain.retune(alloc, slip)
+            self.params = alloc
+            if round(timeout * 1e9) != self.timeout_ns:
+                self.timeout_ns = int(round(timeout * 1e9))
+                self.destroy_timer(self._timer)
+                self._timer = self.create_timer(0.5 * timeout, self._on_watchdog)
+        return apply
 
     @property
     def has_state(self) -> bool:
@@ -191,6 +235,7 @@ class AllocatorNode(Node):
             return
         self._odom.append((_stamp_ns(msg.header.stamp), u, v, r))
         self._try_answer()
+        self._answer_while_tripped()
 
     def _on_joints(self, msg: JointState) -> None:
         names = list(msg.name)
@@ -222,6 +267,25 @@ class AllocatorNode(Node):
             return
         self._joints.append((_stamp_ns(msg.header.stamp), steer, omegas))
         self._try_answer()
+        self._answer_while_tripped()
+
+    def _answer_while_tripped(self) -> None:
+        """While the watchdog holds the brakes released, answer each new state with zero.
+
+        Without a controller no wrench will answer the state; a lockstep plant would otherwise
+        wait ``lockstep_timeout`` for every step. Each state (odometry and joint state of one
+        stamp) is answered once; the first wrench ends this (``wrench stream resumed``).
+        """
+        if not self._timed_out or self._pending is not None or not self._odom \
+                or not self._joints:
+            return
+        ns = self._odom[-1][0]
+        if ns != self._joints[-1][0] or ns <= self._zero_answered_ns:
+            return
+        self._zero_answered_ns = ns
+        stamp = Time()
+        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+        self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         ur, uv = msg.wrench.torque.z, msg.wrench.force.y

@@ -111,19 +111,31 @@ class SlipLimiter:
 
     def __init__(self, params: SlipParams, rolling_radius: float, wheel_inertia: float,
                  dt: float, n: int = 4) -> None:
+        self.check(params, dt)
+        self.params = params
+        self.dt = dt
+        self.n = n
+        self.rolling_radius = rolling_radius
+        self._inertia = wheel_inertia
+        self._i_dt = wheel_inertia / dt
+        self._i_tau = wheel_inertia / params.time_constant
+        self.reset()
+
+    @staticmethod
+    def check(params: SlipParams, dt: float) -> None:
+        """Raise :class:`ParameterError` unless ``params`` suit the sample time ``dt``."""
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ParameterError(f"parameter 'control_period': {dt!r} s must be positive")
         if params.time_constant < dt:
             raise ParameterError(
                 f"parameter 'slip.time_constant': {params.time_constant} s is shorter than the "
                 f'sample time {dt} s (the sampled law needs tau_s >= dt)')
+
+    def retune(self, params: SlipParams) -> None:
+        """New parameters at run time (checked as in the constructor); the history is kept."""
+        self.check(params, self.dt)
         self.params = params
-        self.dt = dt
-        self.n = n
-        self.rolling_radius = rolling_radius
-        self._i_dt = wheel_inertia / dt
-        self._i_tau = wheel_inertia / params.time_constant
-        self.reset()
+        self._i_tau = self._inertia / params.time_constant
 
     def reset(self) -> None:
         """Forget the wheel-speed history (the next sample assumes a steady wheel)."""

@@ -102,6 +102,18 @@ class Controller(ABC):
     def reset(self) -> None:
         """Return to the initial state (estimates, integrators, memories)."""
 
+    #: whether :meth:`retune` is implemented (the node refuses run-time changes otherwise)
+    retunable: bool = False
+
+    def retune(self, new: 'Controller') -> None:
+        """Take the parameters of ``new`` and keep this controller's state.
+
+        ``new`` is a controller of the same kind, built by :func:`make_controller` from the
+        changed values (so already validated); estimates and integrators stay as they are.
+        Called by the node between two updates. Kinds that set ``retunable`` implement it.
+        """
+        raise NotImplementedError(f'controller {self.kind!r} does not take run-time changes')
+
 
 class ControllerFactory(Protocol):
     def __call__(self, model: DesignModel, reference: ReferenceParams, preset: str,
@@ -169,6 +181,12 @@ class PassiveController(Controller):
 
     def reset(self) -> None:
         pass
+
+    retunable = True
+
+    def retune(self, new: Controller) -> None:
+        assert isinstance(new, PassiveController)
+        self.reference = new.reference
 
 
 def _make_passive(model: DesignModel, reference: ReferenceParams, preset: str,

@@ -230,6 +230,19 @@ class LyapunovController(Controller):
         self.cr_hat = self.params.cr0
         self._have_prev = False
 
+    retunable = True
+
+    def retune(self, new: Controller) -> None:
+        """New gains, bounds and reference; the estimates are kept (``cf0``/``cr0`` act at the
+        next :meth:`reset`), projected into the new bounds when projection is on."""
+        assert isinstance(new, LyapunovController)
+        self.reference, self.params = new.reference, new.params
+        self._inv_gf, self._inv_gr = new._inv_gf, new._inv_gr
+        p = self.params
+        if p.projection:
+            self.cf_hat = min(max(self.cf_hat, p.cf_min), p.cf_max)
+            self.cr_hat = min(max(self.cr_hat, p.cr_min), p.cr_max)
+
     def lyapunov_value(self, v_err: float, r_err: float) -> float:
         """V = 1/2 x~^T A x~ + 1/2 p~^T Gamma^-1 p~ with p~ = p^ - [cf_ref, cr_ref] [J]."""
         p = self.params

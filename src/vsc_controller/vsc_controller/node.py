@@ -36,7 +36,13 @@ default), is answered with a zero wrench, r_d = v_d = 0 and the held estimates; 
 (throttled) and counted in :attr:`ControllerNode.counts`; so is a non-finite controller output
 (e.g. the paper preset's estimates diverging). The node never raises on input.
 
-Parameters (read-only, with descriptors; ``ros2 param describe`` shows unit and range):
+Missing input: a timer on the node clock (sim time by default) checks every half
+``controller.state_timeout``; when no complete state has been answered for longer than that
+(a topic died, the plant stopped publishing, a message keeps getting lost) the node publishes
+a zero wrench stamped with the clock at every check, restarts its integrations, counts one
+``timeout`` per outage and logs it; the next complete state resumes normal output.
+
+Parameters (with descriptors; ``ros2 param describe`` shows unit and range):
 ``controller.type`` (none | pi | lyapunov | any registered kind), ``controller.preset``
 (paper | tuned: defaults of reference.* and lyapunov.*), ``controller.min_speed``,
 ``controller.state_timeout``, ``controller.mu``, ``reference.*``
@@ -45,11 +51,19 @@ Parameters (read-only, with descriptors; ``ros2 param describe`` shows unit and 
 and ``vehicle.preset``, ``vehicle.mass``, ``vehicle.yaw_inertia``, ``vehicle.a``,
 ``vehicle.b``, ``vehicle.steering_ratio``. ``use_sim_time`` defaults to true. Parameter files:
 ``config/{lyapunov_paper,lyapunov_tuned,pi,none}.yaml`` in this package.
+
+Run-time changes (``ros2 param set``, the parameter services): ``controller.min_speed``,
+``controller.state_timeout``, ``controller.mu``, ``reference.*``, ``lyapunov.*`` and ``pi.*``
+are writable. A request is checked as a whole (ranges, and the kind's own cross-checks such
+as ``lyapunov.cf_min < cf_max``) and refused with the reason, or applied between two control
+steps, all values at once (``set_parameters_atomically`` for several); the estimates and the
+integral are kept. ``controller.type``, ``controller.preset`` and ``vehicle.*`` are
+read-only: they define the controller, so change them by restarting the node.
 """
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Callable
 
 from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
@@ -58,12 +72,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 
 from vsc_plant import interface
-from vsc_plant.paramspec import ParamSpec
-from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, declare, declare_vehicle,
-                                  main_for)
+from vsc_plant.paramspec import ParameterError, ParamSpec
+from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
+                                  declare_vehicle, main_for)
 
-from vsc_controller.base import (MIN_SPEED_SPEC, ControllerInput, ControllerOutput,
-                                 make_controller, registered)
+from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
+                                 ControllerOutput, make_controller, registered)
 from vsc_controller.design_model import DesignModel
 from vsc_controller.lyapunov import LYAPUNOV_SPECS, preset_values
 from vsc_controller.pi import PI_SPECS
@@ -140,34 +154,37 @@ class ControllerNode(Node):
         if 'use_sim_time' not in self._parameter_overrides:   # CLI, params file, kwargs
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         vehicle = declare_vehicle(self, VEHICLE_FIELDS)
-        cfg = declare(self, node_specs(), prefix='controller.')
-        preset = cfg['preset']
-        ref = declare(self, REFERENCE_SPECS, prefix='reference.',
-                      defaults=REFERENCE_PRESETS[preset])
-        lyap = declare(self, [s for s in LYAPUNOV_SPECS if s.name != 'min_speed'],
-                       prefix='lyapunov.', defaults=preset_values(preset))
-        pi = declare(self, [s for s in PI_SPECS if s.name != 'min_speed'], prefix='pi.')
-        kind = cfg['type']
-        params: dict[str, Any] = {}
-        if kind == 'lyapunov':
-            params = dict(lyap, min_speed=cfg['min_speed'])
-        elif kind == 'pi':
-            params = dict(pi, min_speed=cfg['min_speed'])
+        own = {s.name: s for s in node_specs()}
+        fixed = declare(self, (own.pop('type'), own.pop('preset')), prefix='controller.')
+        self.kind, self.preset = fixed['type'], fixed['preset']
+        # Everything else may change at run time (RuntimeParameters, at the end of __init__).
+        groups = (('controller.', tuple(own.values()), None),
+                  ('reference.', REFERENCE_SPECS, REFERENCE_PRESETS[self.preset]),
+                  ('lyapunov.', [s for s in LYAPUNOV_SPECS if s.name != 'min_speed'],
+                   preset_values(self.preset)),
+                  ('pi.', [s for s in PI_SPECS if s.name != 'min_speed'], None))
+        live: dict[str, ParamSpec] = {}
+        values: dict[str, Any] = {}
+        for prefix, specs, defaults in groups:
+            got = declare(self, specs, prefix=prefix, defaults=defaults, read_only=False)
+            for spec in specs:
+                live[prefix + spec.name] = spec
+                values[prefix + spec.name] = got[spec.name]
         self.model = DesignModel.from_vehicle(vehicle)
-        self.controller = make_controller(kind, self.model, preset=preset,
-                                          reference=ReferenceParams.from_mapping(ref), **params)
-        self.kind = kind
         self._ratio = vehicle.steering_ratio
-        self._mu = cfg['mu']
-        self._timeout_ns = int(round(cfg['state_timeout'] * 1e9))
+        self.controller: Controller | None = None
+        self._watchdog = None
+        self._configure(values)()
         self._prev_ns: int | None = None
+        self._last_answered_ns: int | None = None   # stamp of the last state answered
+        self._timed_out = False
         self._last = ControllerOutput.zero()
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
-                       'bad_output': 0}
+                       'bad_output': 0, 'timeout': 0}
         self._sync = StampSync(3)
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs', lambda: dict(self.counts),
-            faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output'))
+            faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout'))
 
         self._pub_wrench = self.create_publisher(WrenchStamped, interface.WRENCH, STREAM_QOS)
         self._pub_ref = self.create_publisher(TwistStamped, interface.REFERENCE, STREAM_QOS)
@@ -182,9 +199,67 @@ class ControllerNode(Node):
         self.create_subscription(Imu, interface.IMU, lambda m: self._on(m, 1), STREAM_QOS)
         self.create_subscription(JointState, interface.JOINT_STATES, lambda m: self._on(m, 2),
                                  STREAM_QOS)
+        self.parameters = RuntimeParameters(self, live, self._configure)
         self.get_logger().info(
-            f'controller {kind!r} (preset {preset!r}) on {vehicle.mass:.0f} kg, I_z '
+            f'controller {self.kind!r} (preset {self.preset!r}) on {vehicle.mass:.0f} kg, I_z '
             f'{vehicle.yaw_inertia:.0f} kg m^2, steering ratio {self._ratio:g}')
+
+    # ---- parameters -----------------------------------------------------------------------
+    def _configure(self, values: dict[str, Any]) -> Callable[[], None]:
+        """Check a full set of the writable parameters (by full name); return its switch-over.
+
+        The candidate controller is built by :func:`make_controller`, so every range and
+        cross-check of the kind applies; at run time its parameters are then handed to the
+        running controller (:meth:`Controller.retune`), which keeps its estimates.
+        """
+        def group(prefix: str) -> dict[str, Any]:
+            return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
+
+        own = group('controller.')
+        params: dict[str, Any] = {}
+        if self.kind in ('lyapunov', 'pi'):
+            params = dict(group(self.kind + '.'), min_speed=own['min_speed'])
+        new = make_controller(self.kind, self.model, preset=self.preset,
+                              reference=ReferenceParams.from_mapping(group('reference.')),
+                              **params)
+        if self.controller is not None and not self.controller.retunable:
+            raise ParameterError(f'controller {self.kind!r} does not take run-time changes '
+                                 '(it does not implement retune); restart the node')
+
+        def apply() -> None:
+            if self.controller is None:
+                self.controller = new
+            else:
+                self.controller.retune(new)
+            self._mu = own['mu']
+            self._timeout_ns = int(round(own['state_timeout'] * 1e9))
+            if self._watchdog is not None:
+                self.destroy_timer(self._watchdog)
+            # on the node clock (sim time by default), like the allocator's watchdog
+            self._watchdog = self.create_timer(0.5 * own['state_timeout'], self._on_watchdog)
+        return apply
+
+    def _on_watchdog(self) -> None:
+        """No state answered for ``controller.state_timeout``: zero output, at every check."""
+        now = self.get_clock().now()
+        now_ns = now.nanoseconds
+        if now_ns == 0:
+            return                                  # no /clock yet
+        last = self._last_answered_ns
+        if last is None or now_ns < last:
+            self._last_answered_ns = now_ns         # supervise from the first tick (or a reset)
+            return
+        if now_ns - last <= self._timeout_ns:
+            return
+        if not self._timed_out:
+            self._timed_out = True
+            self.counts['timeout'] += 1
+        self.get_logger().warning(
+            f'no complete state for {(now_ns - last) * 1e-9:.3f} s (controller.state_timeout '
+            f'{self._timeout_ns * 1e-9:g} s): zero output', throttle_duration_sec=5.0)
+        self._prev_ns = None                        # restart the integrations afterwards
+        last_out = self._last
+        self._publish(now.to_msg(), ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
 
     @property
     def dropped(self) -> dict[str, int]:
@@ -214,6 +289,10 @@ class ControllerNode(Node):
     def _step(self, key: int, odom: Odometry, imu: Imu, js: JointState) -> None:
         stamp = odom.header.stamp
         self.counts['steps'] += 1
+        self._last_answered_ns = key
+        if self._timed_out:
+            self._timed_out = False
+            self.get_logger().info(f'states resumed at {key * 1e-9:.3f} s')
         frames = (odom.header.frame_id, odom.child_frame_id, imu.header.frame_id)
         if frames != (interface.ODOM_FRAME, interface.BASE_FRAME, interface.BASE_FRAME):
             self.counts['bad_frame'] += 1

@@ -88,6 +88,13 @@ class PIController(Controller):
     def reset(self) -> None:
         self.integral = 0.0
 
+    retunable = True
+
+    def retune(self, new: Controller) -> None:
+        """New gains and reference; the integral is kept (a bumpless change of Kp only)."""
+        assert isinstance(new, PIController)
+        self.reference, self.params = new.reference, new.params
+
     def update(self, inp: ControllerInput, dt: float) -> ControllerOutput:
         p = self.params
         if not inp.is_finite():

@@ -85,10 +85,7 @@ def declare(node: Node, specs: Iterable[ParamSpec], prefix: str = '',
             if override is not None:
                 _check(spec, full, override.value)
             raise ParameterError(f'parameter {full!r}: {err}') from None
-        value = param.value
-        if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)  # '-p mass:=1500' arrives as an integer
-        values[spec.name] = _check(spec, full, value)
+        values[spec.name] = _check(spec, full, _as_kind(spec, param.value))
     return values
 
 
@@ -99,36 +96,86 @@ def _check(spec: ParamSpec, full: str, value: Any) -> Any:
         raise ParameterError(str(err).replace(repr(spec.name), repr(full), 1)) from None
 
 
-def guard_updates(node: Node, specs: Sequence[ParamSpec], prefix: str = '',
-                  extra: Callable[[dict[str, Any]], str | None] | None = None) -> None:
-    """Refuse run-time ``set_parameters`` calls that a spec refuses, with the reason.
+def _as_kind(spec: ParamSpec, value: Any) -> Any:
+    if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)  # '-p mass:=1500' or 'ros2 param set ... 1500' arrive as integers
+    return value
 
-    ``extra`` may check the new values together (all of a request, by full name) and return
-    a reason to refuse, or None. Read-only parameters are refused by rclpy itself.
+
+class RuntimeParameters:
+    """Run-time changes of a node's writable parameters: checked, then applied atomically.
+
+    ``specs`` maps the full names of the writable parameters (declared with
+    ``read_only=False``) to their specs. On a ``set_parameters`` or
+    ``set_parameters_atomically`` request (``ros2 param set``, the parameter services),
+    every value goes through its spec; then ``prepare`` gets ALL writable values as they
+    would be after the change (by full name) and either raises :class:`ParameterError`
+    (the request is refused with that reason, nothing changes) or returns a function that
+    applies the change. That function runs after rclpy has stored the values, in the same
+    service callback: no subscription or timer callback of the node runs between the check
+    and the switch, so a step sees either the old or the new set, never a mix. Parameters
+    not in ``specs`` are left to rclpy (read-only ones are refused by it with its reason).
+
+    Create it after every parameter is declared: rclpy calls these callbacks for
+    declarations too.
     """
-    table = {prefix + s.name: s for s in specs}
 
-    def on_set(params: list[rclpy.parameter.Parameter]) -> SetParametersResult:
+    def __init__(self, node: Node, specs: dict[str, ParamSpec],
+                 prepare: Callable[[dict[str, Any]], Callable[[], None]]) -> None:
+        self._node = node
+        self._specs = dict(specs)
+        self._prepare = prepare
+        self._staged: tuple[Callable[[], None], dict[str, Any]] | None = None
+        self.applied = 0     #: requests applied
+        self.refused = 0     #: requests refused by a spec or by ``prepare``
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._on_post_set)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._specs)
+
+    def values(self) -> dict[str, Any]:
+        """The current values of the writable parameters, by full name."""
+        return {name: _as_kind(spec, self._node.get_parameter(name).value)
+                for name, spec in self._specs.items()}
+
+    def _refuse(self, reason: str) -> SetParametersResult:
+        self.refused += 1
+        self._node.get_logger().warning(f'parameter change refused: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _on_set(self, params: list[rclpy.parameter.Parameter]) -> SetParametersResult:
+        self._staged = None          # a request refused later by rclpy leaves nothing behind
         new: dict[str, Any] = {}
         for p in params:
-            spec = table.get(p.name)
+            spec = self._specs.get(p.name)
             if spec is None:
                 continue
-            value = p.value
-            if spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
             try:
-                new[p.name] = _check(spec, p.name, value)
+                new[p.name] = _check(spec, p.name, _as_kind(spec, p.value))
             except ParameterError as err:
-                node.get_logger().warning(f'refused: {err}')
-                return SetParametersResult(successful=False, reason=str(err))
-        reason = extra(new) if extra is not None and new else None
-        if reason:
-            node.get_logger().warning(f'refused: {reason}')
-            return SetParametersResult(successful=False, reason=reason)
+                return self._refuse(str(err))
+        if not new:
+            return SetParametersResult(successful=True)
+        values = self.values()
+        values.update(new)
+        try:
+            apply = self._prepare(values)
+        except ParameterError as err:
+            return self._refuse(str(err))
+        self._staged = (apply, new)
         return SetParametersResult(successful=True)
 
-    node.add_on_set_parameters_callback(on_set)
+    def _on_post_set(self, params: list[rclpy.parameter.Parameter]) -> None:
+        if self._staged is None:
+            return
+        apply, new = self._staged
+        self._staged = None
+        apply()
+        self.applied += 1
+        changed = ', '.join(f'{k} = {v!r}' for k, v in new.items())
+        self._node.get_logger().info(f'parameters changed at run time: {changed}')
 
 
 def make_executor(context: rclpy.context.Context | None = None,
