@@ -9,7 +9,9 @@ A scenario is a ROS 2 parameter file for all nodes (``vsc_bringup/config/scenari
 path). Flags override single values of it, and anything after ``--ros-args`` is passed to
 every node as well (it wins over both). Exit status: 0 only when the scenario ran to its end
 and the bag is closed; 1 when the run stopped early (a signal, a dead node); 2 for a refused
-parameter or bag folder.
+parameter or bag folder. In ``--processes`` mode a controller or allocator that dies mid-run is
+reported with the command that restarts it (it rejoins the running loop); the run goes on,
+and its exit status is 1.
 
 Usable from Python too: ``vsc_bringup.run.run_scenario(...)`` returns a :class:`RunResult`.
 """
@@ -77,10 +79,13 @@ class RunResult:
     #: plant publish -> brake torque answer, wall seconds (one-process runs only)
     latencies: list[float] = field(default_factory=list)
     late_answers: int = 0
+    #: ``--processes``: nodes (controller, allocator) that exited while the plant ran, with
+    #: their exit status (negative: the signal that killed them)
+    node_exits: dict[str, int] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
-        return self.completed and self.bag_closed
+        return self.completed and self.bag_closed and not self.node_exits
 
     def summary(self) -> str:
         rt = self.sim_time / self.wall_time if self.wall_time > 0 else float('nan')
@@ -91,6 +96,8 @@ class RunResult:
             f"bag {'closed' if self.bag_closed else 'NOT CLOSED'}: {self.bag}",
         ]
         lines += [f'  {topic:28s} {n:8d} messages' for topic, n in sorted(self.counts.items())]
+        lines += [f'node {name} exited during the run with status {status}'
+                  for name, status in self.node_exits.items()]
         return '\n'.join(lines)
 
 
@@ -285,15 +292,16 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
         ex = make_executor(context, executor)
         ex.add_node(recorder)
         start = time.monotonic()
-        for name in ('controller', 'allocator'):
-            procs[name] = subprocess.Popen(_executable(name) + ros_args, env=env)
+        commands = {name: _executable(name) + ros_args for name in ('controller', 'allocator')}
+        for name, cmd in commands.items():
+            procs[name] = _start(name, cmd, env)
         # start the plant only once the recorder hears the controller and allocator
         deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and not recorder_matched(
                 recorder, only=(itf.WRENCH, itf.REFERENCE, itf.ESTIMATE, itf.BRAKE_TORQUE)):
             ex.spin_once(timeout_sec=0.02)
-        procs['plant'] = subprocess.Popen(
-            _executable('plant') + ros_args + ['-p', 'expected_subscribers:=3'], env=env)
+        procs['plant'] = _start('plant', _executable('plant') + ros_args
+                                + ['-p', 'expected_subscribers:=3'], env)
         # a bag alone says how it was made: every node's parameters, from its services
         stored: dict[str, Any] = {'ros_args': ros_args, 'processes': True}
         for name in ('plant', 'controller', 'allocator'):
@@ -309,6 +317,11 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
             while procs['plant'].poll() is None and context.ok() and not stop.requested:
                 # spin in slices (spin_once would handle one message per call and fall behind)
                 ex.spin_until_future_complete(never, timeout_sec=0.05)
+                for name, cmd in commands.items():
+                    status = procs[name].poll()
+                    if status is not None and name not in result.node_exits:
+                        result.node_exits[name] = status
+                        _report_exit(name, status, cmd, env)
                 if progress_s > 0 and time.monotonic() - last > progress_s:
                     last = time.monotonic()
                     n = recorder.counts.get(itf.CLOCK, 0)
@@ -338,6 +351,27 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     result.periods = max(clock_count - 1, 0)
     result.sim_time = result.periods * _control_period(ros_args)
     return result
+
+
+def _start(name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen:
+    proc = subprocess.Popen(cmd, env=env)
+    print(f'vsc_run: started {name} (pid {proc.pid})', file=sys.stderr, flush=True)
+    return proc
+
+
+def _report_exit(name: str, status: int, cmd: list[str], env: dict[str, str]) -> None:
+    """Say that a node died mid-run, what the others do, and how to bring it back."""
+    import shlex
+    how = f'signal {-status}' if status < 0 else f'status {status}'
+    safe = {'controller': 'the allocator releases the brakes after its watchdog_timeout',
+            'allocator': 'the plant applies zero brake torque (realtime: after brake_timeout; '
+                         'lockstep: a miss per step until the publisher is gone)'}[name]
+    domain = env.get('ROS_DOMAIN_ID')
+    prefix = f'ROS_DOMAIN_ID={domain} ' if domain is not None else ''
+    print(f'vsc_run: {name} exited ({how}) while the plant runs; {safe}. The recording goes '
+          f'on. To rejoin, restart it by hand:\n  {prefix}'
+          f'ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST {shlex.join(cmd)}',
+          file=sys.stderr, flush=True)
 
 
 def fetch_parameters(node: rclpy.node.Node, executor, target: str,

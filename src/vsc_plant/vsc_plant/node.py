@@ -29,7 +29,9 @@ Modes (parameter ``mode``):
 ``realtime``
     A wall-clock timer at the control period; each tick applies the newest brake torque
     received (newest by stamp: an answer older than the one applied, or to a state not yet
-    published, is refused and counted).
+    published, is refused and counted). When the newest answers a state more than
+    ``brake_timeout`` of simulation time old (the allocator died or stalled), zero torque is
+    applied and the tick counted (``stale_brake_ticks`` on /diagnostics).
 
 The node ends by itself after ``duration`` seconds of simulation time (0: runs until
 stopped). All parameters are declared with descriptors; a bad value is refused before
@@ -65,10 +67,13 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
        0.0, 1.0, lo_open=True),
     _P('duration', 10.0, 'simulation time after which the node ends (0: until stopped)', 's',
        0.0, 1e7),
+    _P('brake_timeout', 0.05, 'realtime: a newest brake torque older than this (simulation '
+       'time since the state it answers) is dropped and zero torque applied, as a hydraulic '
+       'unit releases when its commands stop', 's', 0.0, 60.0, lo_open=True),
     _P('lockstep_timeout', 1.0, 'wall time to wait for a brake torque answer before applying '
        'zero torque and counting a miss', 's', 0.0, 60.0, lo_open=True),
     _P('peer_wait', 10.0, 'wall time to wait at start-up for the brake-torque publisher and '
-       'the state subscribers to be matched (lockstep)', 's', 0.0, 600.0),
+       'the state subscribers to be matched (both modes)', 's', 0.0, 600.0),
     _P('expected_subscribers', 1, 'lockstep starts once /vsc/odom has this many subscribers '
        '(and every other state topic one) and /vsc/brake_torque a publisher', '', 0, 100),
     _P('autostart', True, 'start stepping by itself; false: wait for start() (vsc_run uses '
@@ -110,6 +115,9 @@ class PlantNode(Node):
         self.mode = node_params['mode']
         self.duration = node_params['duration']
         self.timeout = node_params['lockstep_timeout']
+        self.brake_timeout_ns = round(node_params['brake_timeout'] * 1e9)
+        self.stale_brakes = 0    # realtime: ticks with the newest brake torque too old
+        self._brake_stale = False
         self.peer_wait = node_params['peer_wait']
         self.expected_subscribers = node_params['expected_subscribers']
         self._go = node_params['autostart']
@@ -143,8 +151,9 @@ class PlantNode(Node):
         self.diagnostics = DiagnosticsReporter(
             self, 'lockstep and inputs',
             lambda: {'periods': self.k, 'sim_time_s': round(self.sim.t, 6),
-                     'missed_answers': self.misses, 'refused_brake_messages': self.rejected},
-            faults=('missed_answers', 'refused_brake_messages'),
+                     'missed_answers': self.misses, 'refused_brake_messages': self.rejected,
+                     'stale_brake_ticks': self.stale_brakes},
+            faults=('missed_answers', 'refused_brake_messages', 'stale_brake_ticks'),
             stamp_ns=lambda: round(self.sim.t * 1e9))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == 'realtime':
@@ -342,11 +351,26 @@ class PlantNode(Node):
         if self.done.done() or not self._go:
             return
         if not self._started:
+            # as in lockstep: begin once the peers (and a recorder) hear us, or after peer_wait
+            if not self.peers_ready() and time.monotonic() - self._start_wall <= self.peer_wait:
+                return
             self._started = True
             self._publish_and_wait()
             return
         if self._newest_stamp != self._awaiting:
             self.late_answers += 1
+        if self._newest_stamp >= 0 and \
+                self._awaiting - self._newest_stamp > self.brake_timeout_ns:
+            if self._newest != (0.0, 0.0, 0.0, 0.0):
+                self.get_logger().warning(
+                    f'no brake torque newer than t = {self._newest_stamp * 1e-9:.3f} s at t = '
+                    f'{self.sim.t:.3f} s: zero torque applied', throttle_duration_sec=1.0)
+            self.stale_brakes += 1
+            self._newest = (0.0, 0.0, 0.0, 0.0)
+            self._brake_stale = True
+        elif self._brake_stale and self._newest_stamp == self._awaiting:
+            self._brake_stale = False
+            self.get_logger().info(f'brake torque resumed at t = {self.sim.t:.3f} s')
         self.sim.set_brake(self._newest)
         self._step_and_publish()
 

@@ -10,6 +10,7 @@
     control_period: 0.001       # s, published state period = the controller's sample time
     duration: 10.0              # s of simulation time, then the node ends (0 = until stopped)
     lockstep_timeout: 1.0       # s (wall), then zero torque and a counted miss
+    brake_timeout: 0.05         # s (sim), realtime: older newest brake torque -> zero [ASSUMED: as allocator.watchdog_timeout]
     peer_wait: 10.0             # s (wall) to wait for the other nodes at start-up
     mu: 1.0                     # dry asphalt, the surface the TNO tyre set describes
     longitudinal_model: linear  # paper eq. 6 (saturated at the friction limit); 'combined' for MF'94 combined slip

@@ -1,0 +1,147 @@
+"""A node killed mid-run (SIGKILL) in ``--processes`` mode, restarted by hand, rejoins.
+
+One realtime run (10 ms control period, 10 s): the controller is killed and restarted with
+the command ``vsc_run`` prints, then the allocator. The bag must show the plant's topics
+without a gap, the brakes released while the controller is away (allocator watchdog) and
+while the allocator is away (plant ``brake_timeout``), and both streams back afterwards.
+"""
+from __future__ import annotations
+
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from vsc_bringup.bag.reader import read_with_mcap
+from vsc_plant import interface as itf
+
+pytestmark = pytest.mark.ros
+
+PERIOD = 0.01
+DURATION = 20.0
+WATCHDOG = 0.05        # allocator watchdog_timeout and plant brake_timeout (defaults)
+AWAY = 1.0             # s (wall, = sim in realtime) between a kill and the restart
+
+
+class Lines:
+    """Collect a child's stderr lines in a thread; wait for a pattern."""
+
+    def __init__(self, stream) -> None:
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            self.lines.append(line.rstrip('\n'))
+
+    def wait(self, needle: str, timeout: float = 60.0, after: int = -1) -> int:
+        """Index of the first line after line ``after`` that contains ``needle``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for i, line in enumerate(self.lines[after + 1:], start=after + 1):
+                if needle in line:
+                    return i
+            time.sleep(0.02)
+        raise AssertionError(f'{needle!r} not seen; stderr:\n' + '\n'.join(self.lines[-40:]))
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def _gaps(stamps: list[float], longer_than: float) -> list[tuple[float, float]]:
+    return [(a, b) for a, b in zip(stamps, stamps[1:]) if b - a > longer_than]
+
+
+def _kill_and_restart(name: str, lines: Lines, pid: int, env: dict[str, str],
+                      away: float, back: str) -> subprocess.Popen:
+    """SIGKILL, wait ``away`` seconds, restart with the printed command, wait for ``back``."""
+    os.kill(pid, signal.SIGKILL)
+    i = lines.wait(f'vsc_run: {name} exited (signal 9)', 10.0)
+    command = lines.lines[i + 1].strip()         # the restart command vsc_run printed
+    words = shlex.split(command)
+    child_env = dict(env)
+    while '=' in words[0] and not words[0].startswith('-'):
+        key, value = words.pop(0).split('=', 1)
+        child_env[key] = value
+    assert child_env['ROS_DOMAIN_ID'] == env['ROS_DOMAIN_ID']
+    time.sleep(away)
+    proc = subprocess.Popen(words, env=child_env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    lines.wait(back, 30.0, after=i)
+    return proc
+
+
+def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
+    bag = tmp_path / 'killed'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'vsc_bringup.run', '--processes', '--mode', 'realtime',
+         '--control-period', str(PERIOD), '--duration', str(DURATION), '--bag', str(bag),
+         '--progress', '0', '--domain-id', ros_env['ROS_DOMAIN_ID']],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = Lines(proc.stderr)
+    restarted: list[subprocess.Popen] = []
+    try:
+        pids = {}
+        for name in ('controller', 'allocator', 'plant'):
+            line = lines.lines[lines.wait(f'started {name} (pid')]
+            pids[name] = int(line.split('(pid ')[1].rstrip(')'))
+        lines.wait('] [plant]: sedan: mode realtime')       # stepping
+        time.sleep(2.0)
+        restarted.append(_kill_and_restart('controller', lines, pids['controller'], ros_env,
+                                           away=AWAY, back='[allocator]: wrench stream resumed'))
+        time.sleep(1.0)
+        restarted.append(_kill_and_restart('allocator', lines, pids['allocator'], ros_env,
+                                           away=AWAY, back='[plant]: brake torque resumed'))
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in restarted:
+            p.send_signal(signal.SIGINT)
+        for p in restarted:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    log = out + '\n'.join(lines.lines)
+    assert proc.returncode == 1, log            # completed, but with nodes that died
+    assert 'run completed' in out and 'bag closed' in out
+    assert 'node controller exited during the run with status -9' in out
+    assert 'node allocator exited during the run with status -9' in out
+
+    msgs = read_with_mcap(bag)
+    # The plant's topics: every state, no gap.
+    for topic in (itf.ODOM, itf.IMU, itf.JOINT_STATES):
+        stamps = [_stamp(m) for _, m in msgs[topic]]
+        assert len(stamps) == round(DURATION / PERIOD) + 1, topic
+        assert not _gaps(stamps, 1.5 * PERIOD), topic
+
+    # The controller's outage: one gap in the recorded wrench stream, at least as long as
+    # the controller was away (a restarted node's first messages reach the bag only once the
+    # recorder has discovered it, so the gap may be longer), and the stream back to the end.
+    wrench = [_stamp(m) for _, m in msgs[itf.WRENCH]]
+    assert wrench[0] < 0.1, log
+    (w0, w1), = _gaps(wrench, 0.5)
+    assert w1 - w0 > AWAY and wrench[-1] > DURATION - 0.5
+    # The brakes while the controller was away: released after the allocator's watchdog, and
+    # still one answer per state (the tripped allocator answers every state with zero).
+    brakes = [(_stamp(m), list(m.effort)) for _, m in msgs[itf.BRAKE_TORQUE]]
+    away = [e for t, e in brakes if w0 + WATCHDOG + 2 * PERIOD < t < w0 + AWAY]
+    assert len(away) >= (AWAY - WATCHDOG - 2 * PERIOD) / PERIOD - 2
+    assert all(e == [0.0] * 4 for e in away)
+    # The allocator's outage: the only gap in the brake stream, and the stream back.
+    (b0, b1), = _gaps([t for t, _ in brakes], 0.5)
+    assert b0 > w1 and b1 - b0 > AWAY and brakes[-1][0] > DURATION - 0.5
+    # Meanwhile (until the restart) the plant applied zero torque after its brake_timeout.
+    names = list(msgs[itf.JOINT_STATES][0][1].name)
+    wheels = [names.index(w) for w in itf.WHEELS]
+    applied = [[m.effort[i] for i in wheels] for _, m in msgs[itf.JOINT_STATES]
+               if b0 + WATCHDOG + 2 * PERIOD < _stamp(m) < b0 + AWAY]
+    assert applied and all(a == [0.0] * 4 for a in applied)
