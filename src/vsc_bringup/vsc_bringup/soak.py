@@ -9,12 +9,18 @@ steps, publishes hostile messages stamped like the real ones, on the real topics
 - odometry with a NaN yaw rate (to the controller and allocator),
 - a joint state with a NaN wheel speed (to the controller and allocator).
 
+Lost and late messages are injected at the receiving end of every link of the loop (the
+controller's three inputs, the allocator's three, the plant's brake torque): with probability
+``loss_rate`` per message, a message is dropped (as a lossy network would), or held back and
+delivered after the next one on that link (delayed, out of order).
+
 Injected faults are counted per kind; detected faults are the nodes' own counters (the same
 numbers they report on ``/diagnostics``); recovered means the loop ran on to the end of the
 scenario. Afterwards the bag is checked: every recorded plant state is finite, i.e. nothing
 was integrated from a bad message.
 
-    .venv/bin/python -m vsc_bringup.soak [--duration 600] [--rate 0.01] [--seed 1]
+    .venv/bin/python -m vsc_bringup.soak [--duration 600] [--rate 0.01] [--loss-rate 1e-4]
+                                         [--seed 1]
 """
 from __future__ import annotations
 
@@ -96,7 +102,43 @@ class FaultInjector(Node):
         self.injected[kind] += 1
 
 
-def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | None) -> int:
+class LossyLinks:
+    """Drop or delay messages at the receiving subscriptions (in-process fault injection).
+
+    Each wrapped subscription's callback, with probability ``rate`` per message, drops the
+    message or keeps it back and delivers it right after the next message of that link.
+    """
+
+    def __init__(self, rate: float, seed: int) -> None:
+        self.rng = random.Random(seed + 1)
+        self.rate = rate
+        self.injected: Counter[str] = Counter()
+        self.links = 0
+
+    def wrap(self, node: Node, topics: Sequence[str]) -> None:
+        for sub in node.subscriptions:
+            if sub.topic_name in topics:
+                sub.callback = self._lossy(sub.callback)
+                self.links += 1
+
+    def _lossy(self, deliver):
+        held: list = []
+
+        def callback(msg) -> None:
+            if self.rng.random() < self.rate:
+                kind = self.rng.choice(('dropped', 'delayed'))
+                self.injected[kind] += 1
+                if kind == 'delayed':
+                    held.append(msg)
+                return
+            deliver(msg)
+            while held:
+                deliver(held.pop(0))              # late, after a newer message
+        return callback
+
+
+def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | None,
+         loss_rate: float = 1e-4) -> int:
     from vsc_allocator.node import AllocatorNode
     from vsc_controller.node import ControllerNode
     from vsc_plant.node import PlantNode
@@ -108,7 +150,7 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
     args = ros_arguments(scenario_path('sine_with_dwell'),
                          ['-p', f'duration:={duration}', '-p', 'controller.preset:=tuned',
                           '-p', 'steer.maneuver:=constant', '-p', 'steer.amplitude_deg:=60.0',
-                          '-p', 'speed.mode:=hold', '-p', 'lockstep_timeout:=0.2'], [])
+                          '-p', 'speed.mode:=hold', '-p', 'lockstep_timeout:=0.05'], [])
     ctx = rclpy.context.Context()
     rclpy.init(args=args, context=ctx, **({'domain_id': domain_id} if domain_id else {}))
     nodes = []
@@ -121,6 +163,10 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
         recorder = Recorder(bag_dir=bag, context=ctx, parameters_to_store={'soak': {
             'duration': duration, 'rate': rate, 'seed': seed}})
         nodes = [plant, controller, allocator, injector, recorder]
+        links = LossyLinks(loss_rate, seed)
+        links.wrap(controller, (itf.ODOM, itf.IMU, itf.JOINT_STATES))
+        links.wrap(allocator, (itf.WRENCH, itf.ODOM, itf.JOINT_STATES))
+        links.wrap(plant, (itf.BRAKE_TORQUE,))
         ex = make_executor(ctx)
         for n in nodes:
             ex.add_node(n)
@@ -137,6 +183,10 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
             'plant: missed lockstep answers': plant.misses,
             'controller: refused states (bad input)': controller.counts['bad_input'],
             'controller: dropped as late for their stamp': controller._sync.late,
+            'controller: incomplete states discarded': controller._sync.incomplete,
+            'controller: output timeouts': controller.counts['timeout'],
+            'allocator: answered with another stamp\'s state': allocator.unmatched,
+            'allocator: watchdog trips': allocator.watchdog_trips,
             'allocator: refused wrenches': allocator.rejected['wrench'],
             'allocator: refused odometry': allocator.rejected['odom'],
             'allocator: refused joint states': allocator.rejected['joint_states'],
@@ -159,6 +209,8 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
           f"{'completed' if completed else 'STOPPED EARLY'}; bag {bag} ({sum(counts.values())} messages)")
     print('injected:', ', '.join(f'{k} {n}' for k, n in sorted(injector.injected.items())),
           f'(total {sum(injector.injected.values())})')
+    print('lost in transit:', ', '.join(f'{k} {n}' for k, n in sorted(links.injected.items())),
+          f'(total {sum(links.injected.values())}, over {links.links} links)')
     print('detected:', ', '.join(f'{k} {n}' for k, n in detected.items()))
     print(f'non-finite recorded odometry: {bad_recorded} (all injected: {finite}); plant '
           f'state finite at the end: {plant_finite}; {len(states)} odometry messages')
@@ -171,13 +223,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='vsc_soak', description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=600.0, help='simulated time [s]')
     ap.add_argument('--rate', type=float, default=0.01, help='probability of a fault per step')
+    ap.add_argument('--loss-rate', type=float, default=1e-4,
+                    help='probability that a message on a link is dropped or delayed')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--bag', type=Path)
     ap.add_argument('--domain-id', type=int)
     args = ap.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     bag = args.bag or Path(tempfile.mkdtemp(prefix='vsc_soak_')) / 'bag'
-    return soak(args.duration, args.rate, args.seed, bag, args.domain_id)
+    return soak(args.duration, args.rate, args.seed, bag, args.domain_id, args.loss_rate)
 
 
 if __name__ == '__main__':
