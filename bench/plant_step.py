@@ -1,8 +1,15 @@
 """Cost of one 1 ms RK4 step of the 8-DOF plant (issue 2; issue 7 target: <= 40 us).
 
-Runs the paper's scenario (sedan, 80 km/h, 80 deg step steer) with all tyre features on and
-reports microseconds per step, best of several repeats (the machine is shared and noisy).
-Usage: .venv/bin/python bench/plant_step.py [--model linear|combined] [--steps N]
+Runs the paper's scenario (sedan, 80 km/h, 80 deg step steer, brake torques on two wheels)
+through PlantSim.advance, driver and speed keeper included, with the MF94 tyres, lateral
+relaxation and the roll/compliance steer terms, for both longitudinal models ('linear': paper
+eq. 6, saturated; 'combined': MF94 combined slip, Tyre.combined_fused), and reports
+microseconds per step, best of several repeats (the machine is shared and noisy: compare only
+figures from one run). Note that the sedan preset's roll steer and compliance steer
+coefficients are 0, so those terms are evaluated with zero gains (the compliance steer's
+pure-slip Fy is then skipped in the combined model).
+The ratio to the same model written with numpy arrays: bench/plant_numpy.py.
+Usage: .venv/bin/python bench/plant_step.py [--steps N] [--repeats N]
 """
 from __future__ import annotations
 

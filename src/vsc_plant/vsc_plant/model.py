@@ -126,6 +126,13 @@ AIR_DENSITY = 1.204  # kg/m^3, dry air at 20 deg C and 1013 hPa (ISO 2533 standa
 
 TYRE_MODELS = ('mf94', 'linear')
 
+# math functions as module globals: the hot path looks them up once per call, not math.cos
+_cos = math.cos
+_sin = math.sin
+_atan2 = math.atan2
+_copysign = math.copysign
+_TWO_PI = 2.0 * math.pi
+
 
 @dataclass(frozen=True)
 class ModelOptions:
@@ -165,6 +172,8 @@ class LinearTyre:
     def combined(self, kappa: float, alpha: float, fz: float) -> tuple[float, float, float]:
         raise ValueError("the linear tyre has no combined-slip model: use longitudinal_model 'linear'")
 
+    combined_fused = combined
+
 
 @dataclass
 class Outputs:
@@ -188,7 +197,12 @@ class VehicleModel:
     """The 8-DOF vehicle with four Magic Formula '94 transient tyres (see module docstring).
 
     Construction precomputes every constant; :meth:`derivatives` and :meth:`step` work on
-    plain lists of floats and allocate nothing but their result lists.
+    plain lists of floats and allocate nothing but their result lists. They are the hot path
+    (performance target: one RK4 step <= 40 us): constants are read into locals once per call,
+    the tyres are called through their fused methods (``Tyre.fy0_mz0``,
+    ``Tyre.combined_fused``), and every operation is kept in the order of the readable
+    formulation, so that ``test/plant/test_fast_path.py`` can hold the results bit-identical
+    to it.
     """
 
     def __init__(self, vehicle: VehicleParams, options: ModelOptions = ModelOptions()) -> None:
@@ -251,14 +265,25 @@ class VehicleModel:
                        + p.unsprung_mass_front * p.unsprung_cg_height) / p.track_front
         self.lt_ayr = (ms * p.a / L * p.roll_centre_height_rear
                        + p.unsprung_mass_rear * p.unsprung_cg_height) / p.track_rear
+        # the same constants for normal_loads(), unpacked once per call
+        f0, _, r0, _ = self.fz_static
+        self._loads = (f0, r0, self.lt_long, self.lt_kf, self.lt_cf, self.lt_ayf,
+                       self.lt_kr, self.lt_cr, self.lt_ayr)
         self.v_floor = options.min_slip_speed
         self._build_wheels()
 
     def _build_wheels(self) -> None:
-        # per-wheel constants, in wheel order, unpacked once per wheel in derivatives()
-        self._wheels = tuple(
-            (i, self.tyres[i], self.x_pos[i], self.y_pos[i], self.c_sigma[i], 1.0 / self.sigma[i],
-             self.roll_steer[i], self.compliance[i], i < 2) for i in range(4))
+        # per-wheel constants, in wheel order, unpacked once per wheel in derivatives(): the
+        # state indices of the wheel's spin and slip angle, the tyre, its combined-slip call
+        # (the fused one if the tyre has it, else the readable one), geometry and steer gains
+        wheels = []
+        for i in range(4):
+            tyre = self.tyres[i]
+            combined = getattr(tyre, 'combined_fused', None) or getattr(tyre, 'combined', None)
+            wheels.append((i, OMEGA[i], ALPHA[i], tyre, combined, self.x_pos[i], self.y_pos[i],
+                           self.c_sigma[i], 1.0 / self.sigma[i], self.roll_steer[i],
+                           self.compliance[i], i < 2))
+        self._wheels = tuple(wheels)
 
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
         """Use other tyre objects (same interface as :class:`LinearTyre`), e.g. for checks of
@@ -280,12 +305,17 @@ class VehicleModel:
     def normal_loads(self, phi: float, phi_dot: float, ax: float, ay: float
                      ) -> tuple[float, float, float, float]:
         """Tyre normal loads FL, FR, RL, RR [N], never negative (a lifted wheel carries 0)."""
-        dl = self.lt_long * ax
-        df = self.lt_kf * phi + self.lt_cf * phi_dot + self.lt_ayf * ay
-        dr = self.lt_kr * phi + self.lt_cr * phi_dot + self.lt_ayr * ay
-        f0, _, r0, _ = self.fz_static
-        return (max(0.0, f0 - dl - df), max(0.0, f0 - dl + df),
-                max(0.0, r0 + dl - dr), max(0.0, r0 + dl + dr))
+        f0, r0, lt_long, lt_kf, lt_cf, lt_ayf, lt_kr, lt_cr, lt_ayr = self._loads
+        dl = lt_long * ax                                   # longitudinal transfer, per wheel
+        df = lt_kf * phi + lt_cf * phi_dot + lt_ayf * ay    # lateral transfer, front axle
+        dr = lt_kr * phi + lt_cr * phi_dot + lt_ayr * ay    # lateral transfer, rear axle
+        fl = f0 - dl - df
+        fr = f0 - dl + df
+        rl = r0 + dl - dr
+        rr = r0 + dl + dr
+        # max(0, .) written as conditionals (the same result, NaN -> 0 included; no calls)
+        return (fl if fl > 0.0 else 0.0, fr if fr > 0.0 else 0.0,
+                rl if rl > 0.0 else 0.0, rr if rr > 0.0 else 0.0)
 
     # ---- equations of motion ----------------------------------------------------------
     @staticmethod
@@ -318,10 +348,10 @@ class VehicleModel:
         dx = [0.0] * N_STATES
         if out is not None:
             per_wheel = []
-        for i, tyre, xi, yi, c_sigma, inv_sigma, roll_steer, c_i, front in self._wheels:
+        for (i, i_omega, i_alpha, tyre, tyre_combined, xi, yi, c_sigma, inv_sigma, roll_steer,
+             c_i, front) in self._wheels:
             fzi = fz[i]
-            alpha = x[12 + i]
-            omega = x[8 + i]
+            alpha = x[i_alpha]
             # wheel-centre velocity in body axes
             vxb = u - r * yi
             vyb = v + r * xi
@@ -335,32 +365,32 @@ class VehicleModel:
             if front:
                 steer += delta
             if steer != 0.0:
-                cs, sn = math.cos(steer), math.sin(steer)
+                cs, sn = _cos(steer), _sin(steer)
                 vx = vxb * cs + vyb * sn          # along the wheel
                 vy = vyb * cs - vxb * sn          # across the wheel
             else:
                 cs, sn, vx, vy = 1.0, 0.0, vxb, vyb
             vabs = vx if vx >= 0.0 else -vx
             denom = vabs if vabs > vfloor else vfloor
-            kappa = (omega * re - vx) / denom                                  # eq. 7
-            alpha_kin = -math.atan2(vy, vabs)                                  # eq. 3 (kinematic)
+            kappa = (x[i_omega] * re - vx) / denom                             # eq. 7
+            alpha_kin = -_atan2(vy, vabs)                                      # eq. 3 (kinematic)
             if combined:
-                fx, fy, mz = tyre.combined(kappa, alpha, fzi)
+                fx, fy, mz = tyre_combined(kappa, alpha, fzi)   # Tyre.combined, fused
             else:
                 fx = tyre.linear_fx(kappa, fzi, c_sigma)                      # eq. 6
                 fy = fy0
             # transient slip (eq. 3): alpha_dot = |v_x| / sigma (alpha_kin - alpha)
-            dx[12 + i] = denom * inv_sigma * (alpha_kin - alpha)
+            dx[i_alpha] = denom * inv_sigma * (alpha_kin - alpha)
             # wheel spin (eq. 5); brake and rolling resistance oppose rotation only
             t_net = drive[i] - fx * re
             t_res = brake[i] + f_rr * fzi
             direction = spin_dir[i]
             if direction > 0:
-                dx[8 + i] = (t_net - t_res) * inv_iw
+                dx[i_omega] = (t_net - t_res) * inv_iw
             elif direction < 0:
-                dx[8 + i] = (t_net + t_res) * inv_iw
+                dx[i_omega] = (t_net + t_res) * inv_iw
             elif t_res < abs(t_net):
-                dx[8 + i] = (t_net - math.copysign(t_res, t_net)) * inv_iw
+                dx[i_omega] = (t_net - _copysign(t_res, t_net)) * inv_iw
             # else: held locked, dx stays 0
             # generalized forces (eq. 2), including the track-width moments
             fxb = fx * cs - fy * sn
@@ -394,7 +424,7 @@ class VehicleModel:
         v_dot = (rv + k * phi_ddot) / m
 
         psi = x[PSI]
-        c, s = math.cos(psi), math.sin(psi)
+        c, s = _cos(psi), _sin(psi)
         dx[X] = u * c - v * s
         dx[Y] = u * s + v * c
         dx[PSI] = r
@@ -440,7 +470,7 @@ class VehicleModel:
             # compare signs, not the product: a tiny spin times a small one underflows to 0
             if (old > 0.0 > now) or (old < 0.0 < now) or (old == 0.0 and k1[i] == 0.0):
                 new[i] = 0.0
-        new[PSI] = math.remainder(new[PSI], 2.0 * math.pi)
+        new[PSI] = math.remainder(new[PSI], _TWO_PI)
         return new
 
     def outputs(self, x: Sequence[float], delta: float, drive: Sequence[float],

@@ -54,7 +54,10 @@ Combined slip: see :meth:`Tyre.combined`.
 
 Cost (HOT PATH: 4 tyres x 4 RK4 stages x 1000 steps per simulated second): everything that
 depends only on the coefficients and the scaling factors is folded at construction; a call does
-plain float arithmetic and math-module functions and allocates only small tuples.
+plain float arithmetic and math-module functions and allocates only small tuples. The plant calls
+the fused methods :meth:`Tyre.fy0_mz0` and :meth:`Tyre.combined_fused`, which write the factor
+functions and the curve out in one body; the readable :meth:`Tyre.fy0`, :meth:`Tyre.mz0` and
+:meth:`Tyre.combined` are their references, and the tests hold the two bit-identical.
 """
 from __future__ import annotations
 
@@ -696,6 +699,9 @@ class Tyre:
         saturation). With zero shifts (the shipped set) the forces vanish at zero slip; a set
         with shifts keeps them on the pure-slip axes but gets 0 at kappa = alpha = 0.
         Valid for alpha in (-pi/2, pi/2) and kappa >= -1; finite for every finite input.
+
+        This is the readable reference; the plant calls :meth:`combined_fused`, the same
+        computation in one body (bit-identical results).
         """
         fz_kn = fz * KN_PER_N
         if fz_kn <= 0.0:
@@ -721,6 +727,84 @@ class Tyre:
         fy = wy * _magic(alpha_eq_deg, self._lateral(fz_kn))
         mz = wy * _magic(alpha_eq_deg, self._aligning(fz_kn))
         return (fx, fy, mz)
+
+    def combined_fused(self, kappa: float, alpha: float, fz: float) -> tuple[float, float, float]:
+        """:meth:`combined` in one body: the same (Fx, Fy, Mz), bit for bit.
+
+        The plant's hot path with ``longitudinal_model='combined'`` (16 calls per RK4 step).
+        :meth:`combined` is the readable reference; here its three factor functions and three
+        :func:`_magic` curves are written out, each load-dependent factor is computed once and
+        only for the side of x it is needed on (E), and alpha_eq is shared by Fy and Mz.
+        Every operation is the one of the reference, in the same order, which
+        ``test/plant/test_fast_path.py`` holds bit-identical. Mind that when editing either.
+        """
+        fz_kn = fz * KN_PER_N
+        if fz_kn <= 0.0:
+            return (0.0, 0.0, 0.0)
+        # Theoretical slip and equivalent pure slips (see combined()).
+        q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
+        if q < 0.0:
+            q = 0.0
+        t = _tan(alpha)
+        h = _hypot(kappa, t)              # = q sigma
+        if h < _SLIP_FLOOR:
+            h = _SLIP_FLOOR
+        if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
+            kappa_eq = -h / (q + h)
+        else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
+            den = q - h
+            floor = _DRIVE_SIGMA_FLOOR * q
+            kappa_eq = h / (den if den > floor else floor)
+        a = _atan2(h, q) * DEG_PER_RAD    # alpha_eq [deg]: tan(alpha_eq) = sigma
+        if t < 0.0:
+            a = -a
+
+        # Fx = (|sigma_x|/sigma) Fx0(kappa_eq); Fx0 at kappa_eq [%] (row Fx of the table).
+        c = self._cx                                                  # C = b0
+        d = (self._dx2 * fz_kn + self._dx1) * fz_kn                   # D = b1 Fz^2 + b2 Fz
+        cd = c * d
+        if cd == 0.0:
+            fx0 = self._svx1 * fz_kn + self._svx0                     # y = Sv at D = 0
+        else:
+            x = kappa_eq * PERCENT_PER_UNIT + (self._shx1 * fz_kn + self._shx0)  # x = s + Sh
+            # B x = BCD/(C D) x,  BCD = (b3 Fz^2 + b4 Fz) exp(-b5 Fz)
+            bx = (self._kx2 * fz_kn + self._kx1) * fz_kn * _exp(self._kx_exp * fz_kn) / cd * x
+            e = ((self._exp2 * fz_kn + self._exp1) * fz_kn + self._exp0 if x >= 0.0  # E (1 - b13)
+                 else (self._exn2 * fz_kn + self._exn1) * fz_kn + self._exn0)        # E (1 + b13)
+            # y = D sin(C atan(B x - E (B x - atan(B x)))) + Sv,  Sv = b11 Fz + b12
+            fx0 = (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))
+                   + (self._svx1 * fz_kn + self._svx0))
+        fx = abs(kappa) / h * fx0         # |sigma_x| / sigma = |kappa| / h
+
+        wy = abs(t) / h                   # |sigma_y| / sigma
+        # Fy = (|sigma_y|/sigma) Fy0(alpha_eq); Fy0 at alpha_eq [deg] (row Fy, gamma = 0).
+        c = self._cy                                                  # C = a0
+        d = fz_kn * (self._dy2 * fz_kn + self._dy1)                   # D = Fz (a1 Fz + a2)
+        cd = c * d
+        if cd == 0.0:
+            fy = wy * (self._svy1 * fz_kn + self._svy0)
+        else:
+            x = a + (self._shy1 * fz_kn + self._shy0)                 # x = alpha + Sh
+            # B x = BCD/(C D) x,  BCD = a3 sin(2 atan(Fz/a4))
+            bx = self._ky * _sin(2.0 * _atan(fz_kn * self._inv_a4)) / cd * x
+            e = ((self._eyp1 * fz_kn + self._eyp0) if x >= 0.0        # E = (a6 Fz + a7)(1 - a17)
+                 else (self._eyn1 * fz_kn + self._eyn0))              #     (a6 Fz + a7)(1 + a17)
+            fy = wy * (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))  # Sv = a11 Fz + a12
+                       + (self._svy1 * fz_kn + self._svy0))
+
+        # Mz = (|sigma_y|/sigma) Mz0(alpha_eq); Mz0 at alpha_eq [deg] (row Mz, gamma = 0).
+        c = self._cz                                                  # C = c0
+        d = (self._dz2 * fz_kn + self._dz1) * fz_kn                   # D = c1 Fz^2 + c2 Fz
+        cd = c * d
+        if cd == 0.0:
+            return (fx, fy, wy * (self._svz1 * fz_kn + self._svz0))
+        x = a + (self._shz1 * fz_kn + self._shz0)                     # x = alpha + Sh, c11 Fz + c12
+        # BCD = (c3 Fz^2 + c4 Fz) exp(-c5 Fz)
+        bx = (self._kz2 * fz_kn + self._kz1) * fz_kn * _exp(self._kz_exp * fz_kn) / cd * x
+        e = ((self._ezp2 * fz_kn + self._ezp1) * fz_kn + self._ezp0 if x >= 0.0  # E (1 - c20)
+             else (self._ezn2 * fz_kn + self._ezn1) * fz_kn + self._ezn0)        # E (1 + c20)
+        return (fx, fy, wy * (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))    # Sv = c14 Fz + c15
+                              + (self._svz1 * fz_kn + self._svz0)))
 
 
 def tyre_from_set(path_or_name: Union[str, Path] = DEFAULT_TYRE_SET, cornering_scale: float = 1.0,
