@@ -413,3 +413,15 @@ def test_run_time_changes_through_the_parameter_service(harness):
     ro = call(client.set_parameters([Parameter('controller.type', value='pi')]))
     assert not ro[0].successful and 'read-only' in ro[0].reason
     assert h.ctl.controller is ctl and h.ctl.parameters.applied == 2
+
+
+def test_malformed_bytes_are_refused_and_counted(harness):
+    """A publisher that sends bytes which are no Odometry (truncated, garbage): refused at the
+    edge (vsc_plant.wire), counted as bad input; the next good state is answered."""
+    h = harness
+    h.pub_odom.publish(b'\x00\x01\x00\x00' + b'\x07' * 30)
+    h.pub_imu.publish(b'nonsense')
+    assert h.spin_until(lambda: h.ctl.counts['bad_input'] == 2, 5.0)
+    assert h.got['wrench'] == []
+    h.send(8.0)
+    assert h.wait_outputs(1)

@@ -12,6 +12,7 @@ import pytest
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
@@ -140,11 +141,14 @@ def test_bad_brake_messages_are_refused_not_applied(ros_context):
                               (['wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_xx'], [1.0] * 4),
                               (list(itf.WHEELS)[:3], [1.0] * 3),
                               (list(itf.WHEELS), [1.0] * 3)):
-            msg = JointState(name=names, effort=effort)
-            assert plant._parse_brake(msg) is None
+            assert plant._parse_brake(names, tuple(effort)) is None
         assert plant.rejected == 4
-        ok = plant._parse_brake(JointState(name=list(reversed(itf.WHEELS)), effort=[4.0, 3.0, 2.0, 1.0]))
+        ok = plant._parse_brake(list(reversed(itf.WHEELS)), (4.0, 3.0, 2.0, 1.0))
         assert ok == (1.0, 2.0, 3.0, 4.0)                 # matched by name, not by position
+        plant._awaiting = 0
+        plant._on_brake(serialize_message(JointState(name=list(itf.WHEELS), effort=[1.0] * 4))[:-12])
+        assert plant.rejected == 5                        # malformed bytes: refused, counted
+        assert plant._newest == (0.0, 0.0, 0.0, 0.0)
         assert plant.sim.set_brake((-5.0, 1e9, 0.0, 0.0)) == (0.0, 2500.0, 0.0, 0.0)
     finally:
         plant.destroy_node()
@@ -205,7 +209,7 @@ def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):
         def answer(ns, effort):
             msg = JointState(name=list(itf.WHEELS), effort=effort)
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            plant._on_brake(msg)
+            plant._on_brake(serialize_message(msg))
         answer(5_000_000, [10.0, 0.0, 0.0, 0.0])
         assert plant._newest == (10.0, 0.0, 0.0, 0.0)
         answer(4_000_000, [20.0, 0.0, 0.0, 0.0])      # backwards: refused

@@ -83,7 +83,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
     proc = subprocess.Popen(
         [sys.executable, '-m', 'vsc_bringup.run', '--processes', '--mode', 'realtime',
          '--control-period', str(PERIOD), '--duration', str(DURATION), '--bag', str(bag),
-         '--progress', '0', '--domain-id', ros_env['ROS_DOMAIN_ID']],
+         '--progress', '0.5', '--domain-id', ros_env['ROS_DOMAIN_ID']],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = Lines(proc.stderr)
     restarted: list[subprocess.Popen] = []
@@ -92,8 +92,10 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
         for name in ('controller', 'allocator', 'plant'):
             line = lines.lines[lines.wait(f'started {name} (pid')]
             pids[name] = int(line.split('(pid ')[1].rstrip(')'))
-        lines.wait('] [plant]: sedan: mode realtime')       # stepping
-        time.sleep(2.0)
+        # the loop runs: vsc_run's progress line counts recorded states (1.5 s of them)
+        i = lines.wait('states recorded')
+        while int(lines.lines[i].split()[0]) < 1.5 / PERIOD:
+            i = lines.wait('states recorded', after=i)
         restarted.append(_kill_and_restart('controller', lines, pids['controller'], ros_env,
                                            away=AWAY, back='[allocator]: wrench stream resumed'))
         time.sleep(1.0)

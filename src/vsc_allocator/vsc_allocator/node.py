@@ -72,7 +72,6 @@ import time
 from collections import deque
 from typing import Any, Callable
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -81,7 +80,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from vsc_plant import interface
+from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
                                   declare_vehicle, main_for)
@@ -111,10 +110,6 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
 _KNOWN_JOINTS = frozenset(interface.WHEELS + interface.STEER_JOINTS)
 _BUFFER = 32  # states kept for stamp matching (32 ms at 1 kHz)
 PENDING_WAIT = 0.005  # s (wall) a wrench waits for the state of its stamp
-
-
-def _stamp_ns(stamp: Any) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _finite(*values: float) -> bool:
@@ -169,10 +164,15 @@ class AllocatorNode(Node):
         self._pub_torque = self.create_publisher(JointState, interface.BRAKE_TORQUE, STREAM_QOS)
         self._pub_moment = self.create_publisher(Vector3Stamped, interface.ALLOCATOR_MOMENT,
                                                  STREAM_QOS)
-        self.create_subscription(WrenchStamped, interface.WRENCH, self._on_wrench, STREAM_QOS)
+        # serialised in place and published as bytes, subscribed raw (vsc_plant.wire)
+        self._enc_torque = wire.joint_state_encoder(interface.BASE_FRAME, interface.WHEELS,
+                                                    position=False, velocity=False)
+        self._enc_moment = wire.vector3_encoder(interface.BASE_FRAME)
+        self.create_subscription(WrenchStamped, interface.WRENCH, self._on_wrench, STREAM_QOS,
+                                 raw=True)
         self.create_subscription(JointState, interface.JOINT_STATES, self._on_joints,
-                                 STREAM_QOS)
-        self.create_subscription(Odometry, interface.ODOM, self._on_odom, STREAM_QOS)
+                                 STREAM_QOS, raw=True)
+        self.create_subscription(Odometry, interface.ODOM, self._on_odom, STREAM_QOS, raw=True)
         self._timer = self.create_timer(0.5 * values['watchdog_timeout'], self._on_watchdog)
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs and watchdog',
@@ -227,24 +227,32 @@ class AllocatorNode(Node):
         return bool(self._odom) and bool(self._joints)
 
     # ---- inputs ---------------------------------------------------------------------------
-    def _on_odom(self, msg: Odometry) -> None:
-        t = msg.twist.twist
-        u, v, r = t.linear.x, t.linear.y, t.angular.z
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            stamp, _, _, twist = wire.decode_odometry(data)
+        except wire.WireError as err:
+            self._reject('odom', f'malformed: {err}')
+            return
+        u, v, _, _, _, r = twist
         if not _finite(u, v, r):
             self._reject('odom', 'non-finite twist')
             return
-        self._odom.append((_stamp_ns(msg.header.stamp), u, v, r))
+        self._odom.append((wire.stamp_ns(stamp), u, v, r))
         self._try_answer()
         self._answer_while_tripped()
 
-    def _on_joints(self, msg: JointState) -> None:
-        names = list(msg.name)
+    def _on_joints(self, data: bytes) -> None:
+        try:
+            stamp, _, names, position, velocity, _ = wire.decode_joint_state(data)
+        except wire.WireError as err:
+            self._reject('joint_states', f'malformed: {err}')
+            return
         reason = None
         if len(set(names)) != len(names):
             reason = 'duplicate joint names'
-        elif msg.position and len(msg.position) != len(names):
+        elif position and len(position) != len(names):
             reason = 'position and name lengths differ'
-        elif msg.velocity and len(msg.velocity) != len(names):
+        elif velocity and len(velocity) != len(names):
             reason = 'velocity and name lengths differ'
         else:
             unknown = [n for n in names if n.startswith(('wheel_', 'steer_'))
@@ -253,19 +261,19 @@ class AllocatorNode(Node):
                 reason = f'unknown wheel/steer joint(s) {", ".join(unknown)}'
         if reason is None:
             index = {n: i for i, n in enumerate(names)}
-            missing = [n for n in interface.WHEELS if n not in index or not msg.velocity]
-            missing += [n for n in interface.STEER_JOINTS if n not in index or not msg.position]
+            missing = [n for n in interface.WHEELS if n not in index or not velocity]
+            missing += [n for n in interface.STEER_JOINTS if n not in index or not position]
             if missing:
                 reason = f'missing {", ".join(missing)}'
             else:
-                steer = (msg.position[index['steer_fl']], msg.position[index['steer_fr']])
-                omegas = tuple(msg.velocity[index[n]] for n in interface.WHEELS)
+                steer = (position[index['steer_fl']], position[index['steer_fr']])
+                omegas = tuple(velocity[index[n]] for n in interface.WHEELS)
                 if not _finite(*steer, *omegas):
                     reason = 'non-finite steer angle or wheel speed'
         if reason is not None:
             self._reject('joint_states', reason)
             return
-        self._joints.append((_stamp_ns(msg.header.stamp), steer, omegas))
+        self._joints.append((wire.stamp_ns(stamp), steer, omegas))
         self._try_answer()
         self._answer_while_tripped()
 
@@ -283,14 +291,18 @@ class AllocatorNode(Node):
         if ns != self._joints[-1][0] or ns <= self._zero_answered_ns:
             return
         self._zero_answered_ns = ns
-        stamp = Time()
-        stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
-        self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+        self._publish(divmod(ns, 1_000_000_000), (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
-        ur, uv = msg.wrench.torque.z, msg.wrench.force.y
-        if msg.header.frame_id != interface.BASE_FRAME:
-            self._reject('wrench', f'frame {msg.header.frame_id!r} is not '
+    def _on_wrench(self, data: bytes) -> None:
+        try:
+            stamp, frame, wrench = wire.decode_wrench(data)
+        except wire.WireError as err:
+            # no stamp to answer: counted, and the watchdog covers a stream of these
+            self._reject('wrench', f'malformed: {err}')
+            return
+        uv, ur = wrench[1], wrench[5]               # force.y, torque.z
+        if frame != interface.BASE_FRAME:
+            self._reject('wrench', f'frame {frame!r} is not '
                                    f"'{interface.BASE_FRAME}'; answering with the last good request")
         elif _finite(ur, uv):
             self._request = (ur, uv)
@@ -303,7 +315,7 @@ class AllocatorNode(Node):
             self._reject('wrench', 'non-finite Ur or Uv; answering with the last good request')
         if self._pending is not None:      # the previous one never got its state: answer now
             self._answer(*self._pending, exact=False)
-        self._pending = (msg.header.stamp, *self._request)
+        self._pending = (stamp, *self._request)
         self._pending_wall = time.monotonic()
         self._try_answer()
 
@@ -322,7 +334,7 @@ class AllocatorNode(Node):
         """
         if self._pending is None:
             return
-        ns = _stamp_ns(self._pending[0])
+        ns = wire.stamp_ns(self._pending[0])
         if not self._odom or not self._joints:
             self._answer(*self._pending, exact=False)
             return
@@ -366,21 +378,12 @@ class AllocatorNode(Node):
             throttle_duration_sec=5.0)
 
     # ---- outputs --------------------------------------------------------------------------
-    def _publish(self, stamp: Any, torques: tuple[float, ...], achieved: float,
+    def _publish(self, stamp: tuple[int, int], torques: tuple[float, ...], achieved: float,
                  shortfall: float, uv: float) -> None:
-        js = JointState()
-        js.header.stamp = stamp
-        js.header.frame_id = interface.BASE_FRAME
-        js.name = list(interface.WHEELS)
-        js.effort = [float(t) for t in torques]
-        self._pub_torque.publish(js)
-        m = Vector3Stamped()
-        m.header.stamp = stamp
-        m.header.frame_id = interface.BASE_FRAME
-        m.vector.x = float(achieved)
-        m.vector.y = float(shortfall)
-        m.vector.z = float(uv)
-        self._pub_moment.publish(m)
+        sec, nsec = stamp
+        self._pub_torque.publish(self._enc_torque.encode(sec, nsec, *torques))
+        self._pub_moment.publish(self._enc_moment.encode(
+            sec, nsec, float(achieved), float(shortfall), float(uv)))
 
     def _on_watchdog(self) -> None:
         if self._pending is not None:       # its state never came: answer with the newest
@@ -403,7 +406,7 @@ class AllocatorNode(Node):
             throttle_duration_sec=5.0)
         self.chain.reset()
         self._request = (0.0, 0.0)
-        self._publish(now.to_msg(), (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+        self._publish(divmod(now_ns, 1_000_000_000), (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
 
 
 def main(args: list[str] | None = None) -> int:

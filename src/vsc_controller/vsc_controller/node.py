@@ -71,7 +71,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 
-from vsc_plant import interface
+from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
                                   declare_vehicle, main_for)
@@ -140,11 +140,6 @@ class StampSync:
         return entry
 
 
-def _stamp_ns(msg: Any) -> int:
-    s = msg.header.stamp
-    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
-
-
 class ControllerNode(Node):
     """The controller node; see the module docstring for topics, parameters and safety."""
 
@@ -189,16 +184,16 @@ class ControllerNode(Node):
         self._pub_wrench = self.create_publisher(WrenchStamped, interface.WRENCH, STREAM_QOS)
         self._pub_ref = self.create_publisher(TwistStamped, interface.REFERENCE, STREAM_QOS)
         self._pub_est = self.create_publisher(Vector3Stamped, interface.ESTIMATE, STREAM_QOS)
-        self._wrench = WrenchStamped()
-        self._wrench.header.frame_id = interface.BASE_FRAME
-        self._ref = TwistStamped()
-        self._ref.header.frame_id = interface.BASE_FRAME
-        self._est = Vector3Stamped()
-        self._est.header.frame_id = interface.BASE_FRAME
-        self.create_subscription(Odometry, interface.ODOM, lambda m: self._on(m, 0), STREAM_QOS)
-        self.create_subscription(Imu, interface.IMU, lambda m: self._on(m, 1), STREAM_QOS)
-        self.create_subscription(JointState, interface.JOINT_STATES, lambda m: self._on(m, 2),
-                                 STREAM_QOS)
+        # serialised in place and published as bytes, subscribed raw (vsc_plant.wire)
+        self._enc_wrench = wire.wrench_encoder(interface.BASE_FRAME)
+        self._enc_ref = wire.twist_encoder(interface.BASE_FRAME)
+        self._enc_est = wire.vector3_encoder(interface.BASE_FRAME)
+        for slot, (typ, topic, decode) in enumerate((
+                (Odometry, interface.ODOM, wire.decode_odometry),
+                (Imu, interface.IMU, wire.decode_imu),
+                (JointState, interface.JOINT_STATES, wire.decode_joint_state))):
+            self.create_subscription(typ, topic, self._receiver(slot, decode, topic), STREAM_QOS,
+                                     raw=True)
         self.parameters = RuntimeParameters(self, live, self._configure)
         self.get_logger().info(
             f'controller {self.kind!r} (preset {self.preset!r}) on {vehicle.mass:.0f} kg, I_z '
@@ -259,7 +254,8 @@ class ControllerNode(Node):
             f'{self._timeout_ns * 1e-9:g} s): zero output', throttle_duration_sec=5.0)
         self._prev_ns = None                        # restart the integrations afterwards
         last_out = self._last
-        self._publish(now.to_msg(), ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
+        self._publish(divmod(now_ns, 1_000_000_000),
+                      ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
 
     @property
     def dropped(self) -> dict[str, int]:
@@ -267,33 +263,44 @@ class ControllerNode(Node):
         return {'late': self._sync.late, 'incomplete': self._sync.incomplete}
 
     # ---- input --------------------------------------------------------------------------
-    def _on(self, msg: Any, slot: int) -> None:
-        key = _stamp_ns(msg)
-        complete = self._sync.add(key, slot, msg)
-        if complete is not None:
-            self._step(key, *complete)
+    def _receiver(self, slot: int, decode: Callable[[bytes], tuple], topic: str
+                  ) -> Callable[[bytes], None]:
+        def on_message(data: bytes) -> None:
+            try:
+                msg = decode(data)
+            except wire.WireError as err:
+                self.counts['bad_input'] += 1
+                self.get_logger().warning(f'refused a malformed {topic} message ({err})',
+                                          throttle_duration_sec=5.0)
+                return
+            key = wire.stamp_ns(msg[0])
+            complete = self._sync.add(key, slot, msg)
+            if complete is not None:
+                self._step(key, *complete)
+        return on_message
 
-    def _input(self, key: int, odom: Odometry, imu: Imu, js: JointState) -> ControllerInput | None:
+    def _input(self, key: int, odom: tuple, imu: tuple, js: tuple) -> ControllerInput | None:
+        """The controller's input from decoded odometry, IMU and joint state, or None."""
+        _, _, names, position, velocity, _ = js
         try:
-            i = js.name.index(interface.STEERING_WHEEL)
-            sw, sw_rate = float(js.position[i]), float(js.velocity[i])
+            i = names.index(interface.STEERING_WHEEL)
+            sw, sw_rate = position[i], velocity[i]
         except (ValueError, IndexError):
             return None
-        tw = odom.twist.twist
-        u, v, r = tw.linear.x, tw.linear.y, tw.angular.z
-        acc = imu.linear_acceleration
+        u, v, _, _, _, r = odom[3]                # twist: linear x y z, angular x y z
+        ax, ay, _ = imu[3]                        # linear acceleration
         inp = ControllerInput(key * 1e-9, u, v, r, sw / self._ratio, sw_rate / self._ratio,
-                              acc.x + v * r, acc.y - u * r, self._mu)
+                              ax + v * r, ay - u * r, self._mu)
         return inp if inp.is_finite() else None
 
-    def _step(self, key: int, odom: Odometry, imu: Imu, js: JointState) -> None:
-        stamp = odom.header.stamp
+    def _step(self, key: int, odom: tuple, imu: tuple, js: tuple) -> None:
+        stamp = odom[0]
         self.counts['steps'] += 1
         self._last_answered_ns = key
         if self._timed_out:
             self._timed_out = False
             self.get_logger().info(f'states resumed at {key * 1e-9:.3f} s')
-        frames = (odom.header.frame_id, odom.child_frame_id, imu.header.frame_id)
+        frames = (odom[1], odom[2], imu[1])
         if frames != (interface.ODOM_FRAME, interface.BASE_FRAME, interface.BASE_FRAME):
             self.counts['bad_frame'] += 1
             self.get_logger().warning(
@@ -331,29 +338,21 @@ class ControllerNode(Node):
         self._last = out
         self._publish(stamp, out)
 
-    def _refuse(self, stamp: Any) -> None:
+    def _refuse(self, stamp: tuple[int, int]) -> None:
         self._prev_ns = None
         last = self._last
         self._publish(stamp, ControllerOutput.zero(last.Cf_hat, last.Cr_hat))
 
     # ---- output ---------------------------------------------------------------------------
-    def _publish(self, stamp: Any, out: ControllerOutput) -> None:
-        w = self._wrench
-        w.header.stamp = stamp
-        w.wrench.force.y = float(out.Uv)
-        w.wrench.torque.z = float(out.Ur)
-        ref = self._ref
-        ref.header.stamp = stamp
-        ref.twist.linear.y = float(out.v_d)
-        ref.twist.angular.z = float(out.r_d)
-        est = self._est
-        est.header.stamp = stamp
-        est.vector.x = float(out.Cf_hat)
-        est.vector.y = float(out.Cr_hat)
-        est.vector.z = 0.0 if out.V is None or not math.isfinite(out.V) else float(out.V)
-        self._pub_wrench.publish(w)
-        self._pub_ref.publish(ref)
-        self._pub_est.publish(est)
+    def _publish(self, stamp: tuple[int, int], out: ControllerOutput) -> None:
+        sec, nsec = stamp
+        V = 0.0 if out.V is None or not math.isfinite(out.V) else float(out.V)
+        self._pub_wrench.publish(self._enc_wrench.encode(
+            sec, nsec, 0.0, float(out.Uv), 0.0, 0.0, 0.0, float(out.Ur)))
+        self._pub_ref.publish(self._enc_ref.encode(
+            sec, nsec, 0.0, float(out.v_d), 0.0, 0.0, 0.0, float(out.r_d)))
+        self._pub_est.publish(self._enc_est.encode(
+            sec, nsec, float(out.Cf_hat), float(out.Cr_hat), V))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -52,6 +52,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
 from vsc_plant import interface as itf
+from vsc_plant import wire
 from vsc_plant.driver import SPEED_SPECS, STEER_SPECS, SteerInput
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, declare, declare_vehicle,
@@ -85,13 +86,8 @@ WATCH_PERIOD = 0.002     # s (wall): lockstep start-up, timeout and free-running
 FREE_RUN_BURST = 5       # control periods per tick when no brake publisher is matched
 
 
-def _stamp(t: float, msg: Time) -> None:
-    """Write simulation time t [s] into a builtin_interfaces/Time (integer nanoseconds)."""
-    ns = round(t * 1e9)
-    msg.sec, msg.nanosec = divmod(ns, 1_000_000_000)
-
-
 def stamp_ns(msg: Time) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
     return msg.sec * 1_000_000_000 + msg.nanosec
 
 
@@ -146,7 +142,7 @@ class PlantNode(Node):
         self.pub_imu = self.create_publisher(Imu, itf.IMU, STREAM_QOS)
         self.pub_joints = self.create_publisher(JointState, itf.JOINT_STATES, STREAM_QOS)
         self.sub_brake = self.create_subscription(JointState, itf.BRAKE_TORQUE, self._on_brake,
-                                                  STREAM_QOS)
+                                                  STREAM_QOS, raw=True)
         self._init_messages()
         self.diagnostics = DiagnosticsReporter(
             self, 'lockstep and inputs',
@@ -165,17 +161,13 @@ class PlantNode(Node):
             f'{vehicle_name(self)}: mode {self.mode}, dt {config.dt} s, control period '
             f"{node_params['control_period']} s, duration {self.duration or 'unbounded'} s")
 
-    # ---- messages (allocated once, filled per step) -----------------------------------
+    # ---- messages (templates built once, numbers filled in per step: vsc_plant.wire) -----
     def _init_messages(self) -> None:
-        self.msg_clock = ClockMsg()
-        self.msg_odom = Odometry()
-        self.msg_odom.header.frame_id = itf.ODOM_FRAME
-        self.msg_odom.child_frame_id = itf.BASE_FRAME
-        self.msg_imu = Imu()
-        self.msg_imu.header.frame_id = itf.BASE_FRAME
-        self.msg_joints = JointState()
-        self.msg_joints.header.frame_id = itf.BASE_FRAME
-        self.msg_joints.name = [itf.STEERING_WHEEL, *itf.STEER_JOINTS, *itf.WHEELS]
+        self.enc_clock = wire.clock_encoder()
+        self.enc_odom = wire.odometry_encoder(itf.ODOM_FRAME, itf.BASE_FRAME)
+        self.enc_imu = wire.imu_encoder(itf.BASE_FRAME)
+        self.enc_joints = wire.joint_state_encoder(
+            itf.BASE_FRAME, [itf.STEERING_WHEEL, *itf.STEER_JOINTS, *itf.WHEELS])
 
     def publish_state(self) -> None:
         """Publish clock, odometry, IMU and joint states for the current simulation time."""
@@ -183,50 +175,39 @@ class PlantNode(Node):
         x = sim.state
         t = sim.t
         out = sim.outputs()
-        stamp = self.msg_clock.clock
-        _stamp(t, stamp)
-        self.pub_clock.publish(self.msg_clock)
+        sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
+        self.pub_clock.publish(self.enc_clock.encode(sec, nsec))
 
         psi, phi = x[2], x[6]
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-        odom = self.msg_odom
-        odom.header.stamp = stamp
-        pos, q = odom.pose.pose.position, odom.pose.pose.orientation
-        pos.x, pos.y = x[0], x[1]
-        q.w, q.x, q.y, q.z = cy * cr, cy * sr, sy * sr, sy * cr     # q_z(psi) * q_x(phi)
-        tw = odom.twist.twist
-        tw.linear.x, tw.linear.y = x[3], x[4]
-        tw.angular.x, tw.angular.z = x[7], x[5]
-        self.pub_odom.publish(odom)
+        qw, qx, qy, qz = cy * cr, cy * sr, sy * sr, sy * cr     # q_z(psi) * q_x(phi)
+        # pose (x, y, 0), q; twist: linear (u, v, 0), angular (phi_dot, 0, r)
+        self.pub_odom.publish(self.enc_odom.encode(
+            sec, nsec, x[0], x[1], 0.0, qx, qy, qz, qw, x[3], x[4], 0.0, x[7], 0.0, x[5]))
+        # orientation q, angular velocity as the twist, specific force (a_x, a_y, g)
+        self.pub_imu.publish(self.enc_imu.encode(
+            sec, nsec, qx, qy, qz, qw, x[7], 0.0, x[5], out.ax, out.ay, G))
 
-        imu = self.msg_imu
-        imu.header.stamp = stamp
-        imu.orientation = q
-        imu.angular_velocity.x, imu.angular_velocity.z = x[7], x[5]
-        acc = imu.linear_acceleration
-        acc.x, acc.y, acc.z = out.ax, out.ay, G
-        self.pub_imu.publish(imu)
-
-        js = self.msg_joints
-        js.header.stamp = stamp
         sw = sim.steer.angle(t)
         sw_rate = sim.steer.rate_at(t)
-        w = x[8:12]
-        js.position = [sw, out.steer[0], out.steer[1], *sim.wheel_angles]
-        js.velocity = [sw_rate, sw_rate / self.ratio, sw_rate / self.ratio, *w]
-        js.effort = [0.0, 0.0, 0.0, *sim.brake]
-        self.pub_joints.publish(js)
+        rate = sw_rate / self.ratio
+        b = sim.brake
+        self.pub_joints.publish(self.enc_joints.encode(
+            sec, nsec,
+            sw, out.steer[0], out.steer[1], *sim.wheel_angles,           # position
+            sw_rate, rate, rate, x[8], x[9], x[10], x[11],               # velocity
+            0.0, 0.0, 0.0, b[0], b[1], b[2], b[3]))                      # effort
 
     # ---- brake torque input ------------------------------------------------------------
-    def _parse_brake(self, msg: JointState) -> tuple[float, float, float, float] | None:
+    def _parse_brake(self, names: list[str],
+                     effort: tuple[float, ...]) -> tuple[float, float, float, float] | None:
         """Brake torques in wheel order, or None (logged, counted) if the message is bad.
 
         Refused: a wheel name we do not know, a missing wheel, efforts not matching names,
         or a non-finite value. Negative torques are applied as zero (a brake cannot push)
         and logged.
         """
-        names, effort = list(msg.name), list(msg.effort)
         reason = None
         if len(names) != len(effort):
             reason = f'{len(names)} names but {len(effort)} efforts'
@@ -237,9 +218,7 @@ class PlantNode(Node):
         elif not all(math.isfinite(e) for e in effort):
             reason = 'non-finite effort'
         if reason is not None:
-            self.rejected += 1
-            self.get_logger().warning(f'brake torque refused: {reason}', throttle_duration_sec=1.0)
-            return None
+            return self._refuse_brake(reason)
         by_name = dict(zip(names, effort))
         torques = tuple(by_name[w] for w in itf.WHEELS)
         if min(torques) < 0.0:
@@ -247,11 +226,21 @@ class PlantNode(Node):
                                       throttle_duration_sec=1.0)
         return torques  # type: ignore[return-value]
 
-    def _on_brake(self, msg: JointState) -> None:
-        torques = self._parse_brake(msg)
+    def _refuse_brake(self, reason: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f'brake torque refused: {reason}', throttle_duration_sec=1.0)
+        return None
+
+    def _on_brake(self, data: bytes) -> None:
+        try:
+            stamp_pair, _, names, _, _, effort = wire.decode_joint_state(data)
+        except wire.WireError as err:
+            self._refuse_brake(f'malformed message ({err})')
+            return
+        torques = self._parse_brake(names, effort)
         if torques is None:
             return
-        stamp = stamp_ns(msg.header.stamp)
+        stamp = wire.stamp_ns(stamp_pair)
         if stamp == self._awaiting:
             self.latencies.append(time.monotonic() - self._sent_wall)
         if self.mode == 'realtime':

@@ -1,0 +1,284 @@
+"""The CDR wire format of the loop's messages, encoded and decoded with :mod:`struct` (no rclpy).
+
+Why: in rclpy 7.1.6 a typed publish or take converts between the Python message object and
+its C struct field by field; an Odometry costs about 11 us to serialise and 43 us to
+deserialise (this machine), and those conversions, not DDS, bound the loop. The stack's own
+message set reached 2,700 lockstep steps/s typed and 8,500 with serialised publishes and raw
+subscriptions (``bench/ceiling.py``). So the nodes publish bytes built here and subscribe
+raw, decoding only the fields they use. The topics, types and contents on the wire are the
+same; any ROS 2 tool or node sees ordinary messages.
+
+Format (OMG CDR as written by rmw_fastrtps, "XCDR1 plain"): a 4-byte encapsulation header
+(``00 01 00 00`` little endian; ``00 00`` big endian is read too), then the fields in
+declaration order, each primitive aligned to its size counted from the end of the header;
+a string is a uint32 length including the terminating NUL, its bytes and the NUL; a sequence
+is a uint32 count then its elements; fixed arrays (covariances) have no count. Padding bytes
+are zero (rclpy's own serializer leaves them uninitialised), so a message built here equals
+rosbags' ``serialize_cdr`` byte for byte (tested), and a bag of a run is deterministic.
+
+Encoders keep a template of their message (frame ids and joint names fixed at construction)
+and overwrite the stamp and the numbers in place. Decoders read any well-formed message of
+the type from any publisher (other frame ids, other joint names) and raise
+:class:`WireError` for anything else: truncated data, lengths past the end, bad UTF-8.
+"""
+from __future__ import annotations
+
+import struct
+from typing import Sequence
+
+LITTLE = b'\x00\x01\x00\x00'
+
+_TIME = struct.Struct('<iI')
+
+
+class WireError(ValueError):
+    """The bytes are not a well-formed CDR message of the expected type."""
+
+
+# ---- encoding --------------------------------------------------------------------------------
+class _Builder:
+    """Appends little-endian CDR fields; records where the numbers go."""
+
+    def __init__(self) -> None:
+        self.body = bytearray()
+
+    def _align(self, n: int) -> None:
+        self.body.extend(b'\x00' * (-len(self.body) % n))
+
+    def time(self) -> int:
+        self._align(4)
+        at = len(self.body)
+        self.body.extend(bytes(8))
+        return at + 4
+
+    def string(self, text: str) -> None:
+        data = text.encode('utf-8') + b'\x00'
+        self._align(4)
+        self.body.extend(struct.pack('<I', len(data)))
+        self.body.extend(data)
+
+    def strings(self, texts: Sequence[str]) -> None:
+        self._align(4)
+        self.body.extend(struct.pack('<I', len(texts)))
+        for text in texts:
+            self.string(text)
+
+    def doubles(self, n: int) -> int:
+        """n float64 (a fixed array or consecutive fields); returns their offset."""
+        self._align(8)
+        at = len(self.body)
+        self.body.extend(bytes(8 * n))
+        return at + 4
+
+    def double_seq(self, n: int) -> int:
+        self._align(4)
+        self.body.extend(struct.pack('<I', n))
+        return self.doubles(n) if n else len(self.body) + 4
+
+    def template(self) -> bytearray:
+        return bytearray(LITTLE) + self.body
+
+
+class Encoder:
+    """A message template: ``encode(sec, nanosec, *numbers)`` returns the message's bytes.
+
+    ``runs`` are (offset, count) of the float64 runs that :meth:`encode` fills in order.
+    """
+
+    def __init__(self, template: bytearray, stamp_at: int, runs: Sequence[tuple[int, int]]):
+        self._buf = template
+        self._stamp_at = stamp_at
+        self._runs = tuple((at, struct.Struct(f'<{n}d'), n) for at, n in runs if n)
+        self.size = sum(n for _, n in runs)
+
+    def encode(self, sec: int, nanosec: int, *values: float) -> bytes:
+        buf = self._buf
+        _TIME.pack_into(buf, self._stamp_at, sec, nanosec)
+        i = 0
+        for at, packer, n in self._runs:
+            packer.pack_into(buf, at, *values[i:i + n])
+            i += n
+        return bytes(buf)
+
+
+def clock_encoder() -> Encoder:
+    """rosgraph_msgs/Clock: encode(sec, nanosec)."""
+    b = _Builder()
+    at = b.time()
+    return Encoder(b.template(), at, ())
+
+
+def odometry_encoder(frame_id: str, child_frame_id: str) -> Encoder:
+    """nav_msgs/Odometry: encode(sec, nanosec, position x y z, orientation x y z w,
+    linear x y z, angular x y z); covariances zero."""
+    b = _Builder()
+    at = b.time()
+    b.string(frame_id)
+    b.string(child_frame_id)
+    pose = b.doubles(7)
+    b.doubles(36)
+    twist = b.doubles(6)
+    b.doubles(36)
+    return Encoder(b.template(), at, ((pose, 7), (twist, 6)))
+
+
+def imu_encoder(frame_id: str) -> Encoder:
+    """sensor_msgs/Imu: encode(sec, nanosec, orientation x y z w, angular velocity x y z,
+    linear acceleration x y z); covariances zero."""
+    b = _Builder()
+    at = b.time()
+    b.string(frame_id)
+    q = b.doubles(4)
+    b.doubles(9)
+    w = b.doubles(3)
+    b.doubles(9)
+    a = b.doubles(3)
+    b.doubles(9)
+    return Encoder(b.template(), at, ((q, 4), (w, 3), (a, 3)))
+
+
+def joint_state_encoder(frame_id: str, names: Sequence[str], position: bool = True,
+                        velocity: bool = True, effort: bool = True) -> Encoder:
+    """sensor_msgs/JointState with fixed names: encode(sec, nanosec, *positions, *velocities,
+    *efforts), one value per name for each array that is on (the others are empty)."""
+    b = _Builder()
+    at = b.time()
+    b.string(frame_id)
+    b.strings(names)
+    n = len(names)
+    runs = [(b.double_seq(n if on else 0), n if on else 0) for on in (position, velocity, effort)]
+    template = b.template()
+    return Encoder(template, at, runs)
+
+
+def wrench_encoder(frame_id: str) -> Encoder:
+    """geometry_msgs/WrenchStamped: encode(sec, nanosec, force x y z, torque x y z)."""
+    b = _Builder()
+    at = b.time()
+    b.string(frame_id)
+    values = b.doubles(6)
+    return Encoder(b.template(), at, ((values, 6),))
+
+
+def twist_encoder(frame_id: str) -> Encoder:
+    """geometry_msgs/TwistStamped: encode(sec, nanosec, linear x y z, angular x y z)."""
+    return wrench_encoder(frame_id)            # the same layout: header, then six float64
+
+
+def vector3_encoder(frame_id: str) -> Encoder:
+    """geometry_msgs/Vector3Stamped: encode(sec, nanosec, x, y, z)."""
+    b = _Builder()
+    at = b.time()
+    b.string(frame_id)
+    values = b.doubles(3)
+    return Encoder(b.template(), at, ((values, 3),))
+
+
+# ---- decoding --------------------------------------------------------------------------------
+class _Reader:
+    """Reads CDR fields in order; every read is bounds-checked (WireError)."""
+
+    __slots__ = ('data', 'pos', 'end', 'e')
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise WireError('not a plain CDR encapsulation')
+        self.data = data
+        self.pos = 4
+        self.end = len(data)
+        self.e = '<' if data[1] == 1 else '>'
+
+    def _take(self, align: int, size: int) -> int:
+        at = self.pos + (-(self.pos - 4) % align)
+        if at + size > self.end:
+            raise WireError('message truncated')
+        self.pos = at + size
+        return at
+
+    def time(self) -> tuple[int, int]:
+        at = self._take(4, 8)
+        return struct.unpack_from(self.e + 'iI', self.data, at)
+
+    def u32(self) -> int:
+        return struct.unpack_from(self.e + 'I', self.data, self._take(4, 4))[0]
+
+    def string(self) -> str:
+        n = self.u32()
+        if n == 0:
+            return ''
+        at = self._take(1, n)
+        raw = self.data[at:at + n]
+        if raw[-1] != 0:
+            raise WireError('string without its terminating NUL')
+        try:
+            return bytes(raw[:-1]).decode('utf-8')
+        except UnicodeDecodeError as err:
+            raise WireError(f'string is not UTF-8: {err}') from None
+
+    def strings(self) -> list[str]:
+        n = self.u32()
+        if n > self.end:
+            raise WireError('sequence longer than the message')
+        return [self.string() for _ in range(n)]
+
+    def doubles(self, n: int) -> tuple[float, ...]:
+        if n == 0:
+            return ()
+        at = self._take(8, 8 * n)
+        return struct.unpack_from(f'{self.e}{n}d', self.data, at)
+
+    def skip_doubles(self, n: int) -> None:
+        self._take(8, 8 * n)
+
+    def double_seq(self) -> tuple[float, ...]:
+        n = self.u32()
+        if 8 * n > self.end:
+            raise WireError('sequence longer than the message')
+        return self.doubles(n)
+
+
+def stamp_ns(stamp: tuple[int, int]) -> int:
+    return stamp[0] * 1_000_000_000 + stamp[1]
+
+
+def decode_odometry(data: bytes) -> tuple[tuple[int, int], str, str, tuple[float, ...]]:
+    """nav_msgs/Odometry -> (stamp (sec, nanosec), frame_id, child_frame_id,
+    twist (linear x y z, angular x y z))."""
+    r = _Reader(data)
+    stamp = r.time()
+    frame, child = r.string(), r.string()
+    r.skip_doubles(7 + 36)
+    twist = r.doubles(6)
+    r.skip_doubles(36)                  # the whole message must be there
+    return stamp, frame, child, twist
+
+
+def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tuple[float, ...]]:
+    """sensor_msgs/Imu -> (stamp, frame_id, angular velocity xyz, linear acceleration xyz)."""
+    r = _Reader(data)
+    stamp = r.time()
+    frame = r.string()
+    r.skip_doubles(4 + 9)
+    w = r.doubles(3)
+    r.skip_doubles(9)
+    a = r.doubles(3)
+    r.skip_doubles(9)                   # the whole message must be there
+    return stamp, frame, w, a
+
+
+def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tuple[float, ...],
+                                             tuple[float, ...], tuple[float, ...]]:
+    """sensor_msgs/JointState -> (stamp, frame_id, names, position, velocity, effort)."""
+    r = _Reader(data)
+    stamp = r.time()
+    frame = r.string()
+    names = r.strings()
+    return stamp, frame, names, r.double_seq(), r.double_seq(), r.double_seq()
+
+
+def decode_wrench(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...]]:
+    """geometry_msgs/WrenchStamped -> (stamp, frame_id, (force xyz, torque xyz))."""
+    r = _Reader(data)
+    stamp = r.time()
+    frame = r.string()
+    return stamp, frame, r.doubles(6)

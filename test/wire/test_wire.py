@@ -1,0 +1,202 @@
+"""The struct-based CDR codec of the loop's messages against two independent codecs:
+rclpy's (the C typesupport, what every ROS 2 node uses) and rosbags' (pure Python)."""
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vsc_plant import wire
+
+rclpy_ser = pytest.importorskip('rclpy.serialization')
+from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+anyfloat = st.floats(width=64)
+text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
+               max_size=12)
+stamps = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1))
+
+
+def via_rclpy(data: bytes, cls):
+    return rclpy_ser.deserialize_message(data, cls)
+
+
+def rosbags_bytes(data: bytes, type_name: str) -> bytes:
+    """rosbags' own serialisation of what rosbags decodes from ``data`` (zero padding)."""
+    return bytes(TS.serialize_cdr(TS.deserialize_cdr(data, type_name), type_name))
+
+
+def same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+@given(stamps, st.lists(anyfloat, min_size=13, max_size=13), text, text)
+@settings(max_examples=60, deadline=None)
+def test_odometry_encoder(stamp, v, frame, child):
+    data = wire.odometry_encoder(frame, child).encode(*stamp, *v)
+    m = via_rclpy(data, Odometry)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == stamp
+    assert (m.header.frame_id, m.child_frame_id) == (frame, child)
+    p, q, t = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
+    got = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z,
+           t.angular.x, t.angular.y, t.angular.z)
+    assert all(same(a, b) for a, b in zip(got, v))
+    assert not m.pose.covariance.any() and not m.twist.covariance.any()
+    assert data == rosbags_bytes(data, 'nav_msgs/msg/Odometry')
+
+
+@given(stamps, st.lists(finite, min_size=10, max_size=10), text)
+@settings(max_examples=40, deadline=None)
+def test_imu_encoder(stamp, v, frame):
+    data = wire.imu_encoder(frame).encode(*stamp, *v)
+    m = via_rclpy(data, Imu)
+    o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
+    assert (o.x, o.y, o.z, o.w, w.x, w.y, w.z, a.x, a.y, a.z) == tuple(v)
+    assert m.header.frame_id == frame
+    assert data == rosbags_bytes(data, 'sensor_msgs/msg/Imu')
+
+
+@given(stamps, st.lists(text, max_size=8), st.data(), st.booleans(), st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_joint_state_encoder(stamp, names, data, pos_on, vel_on):
+    n = len(names)
+    enc = wire.joint_state_encoder('base_link', names, position=pos_on, velocity=vel_on)
+    values = data.draw(st.lists(finite, min_size=enc.size, max_size=enc.size))
+    raw = enc.encode(*stamp, *values)
+    m = via_rclpy(raw, JointState)
+    assert list(m.name) == names
+    expect = iter(values)
+    for on, arr in ((pos_on, m.position), (vel_on, m.velocity), (True, m.effort)):
+        assert list(arr) == ([next(expect) for _ in range(n)] if on else [])
+    assert raw == rosbags_bytes(raw, 'sensor_msgs/msg/JointState')
+    assert wire.decode_joint_state(raw) == (stamp, 'base_link', names, tuple(m.position),
+                                            tuple(m.velocity), tuple(m.effort))
+
+
+@pytest.mark.parametrize('encoder, cls, type_name, n', [
+    (wire.wrench_encoder, WrenchStamped, 'geometry_msgs/msg/WrenchStamped', 6),
+    (wire.twist_encoder, TwistStamped, 'geometry_msgs/msg/TwistStamped', 6),
+    (wire.vector3_encoder, Vector3Stamped, 'geometry_msgs/msg/Vector3Stamped', 3)])
+def test_small_stamped_encoders(encoder, cls, type_name, n):
+    values = [1.5 * (i + 1) for i in range(n)]
+    data = encoder('base_link').encode(12, 345, *values)
+    m = via_rclpy(data, cls)
+    if cls is WrenchStamped:
+        got = (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
+               m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z)
+    elif cls is TwistStamped:
+        got = (m.twist.linear.x, m.twist.linear.y, m.twist.linear.z,
+               m.twist.angular.x, m.twist.angular.y, m.twist.angular.z)
+    else:
+        got = (m.vector.x, m.vector.y, m.vector.z)
+    assert got == tuple(values) and m.header.frame_id == 'base_link'
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (12, 345)
+    assert data == rosbags_bytes(data, type_name)
+
+
+def test_clock_encoder():
+    data = wire.clock_encoder().encode(7, 999_999_999)
+    m = via_rclpy(data, Clock)
+    assert (m.clock.sec, m.clock.nanosec) == (7, 999_999_999)
+    assert data == rosbags_bytes(data, 'rosgraph_msgs/msg/Clock')
+
+
+# ---- decoders read what rclpy writes, from any publisher ----------------------------------------
+@given(stamps, st.lists(finite, min_size=6, max_size=6), text, text)
+@settings(max_examples=60, deadline=None)
+def test_decode_odometry_of_rclpy_messages(stamp, tw, frame, child):
+    m = Odometry()
+    m.header.stamp.sec, m.header.stamp.nanosec = stamp
+    m.header.frame_id, m.child_frame_id = frame, child
+    t = m.twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = tw
+    m.pose.pose.position.x = 99.0
+    m.pose.covariance[0] = 5.0
+    assert wire.decode_odometry(rclpy_ser.serialize_message(m)) == (stamp, frame, child, tuple(tw))
+
+
+@given(stamps, st.lists(finite, min_size=6, max_size=6), text)
+@settings(max_examples=40, deadline=None)
+def test_decode_imu_and_wrench_of_rclpy_messages(stamp, v, frame):
+    m = Imu()
+    m.header.stamp.sec, m.header.stamp.nanosec = stamp
+    m.header.frame_id = frame
+    m.orientation_covariance[4] = 3.0
+    (m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z,
+     m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z) = v
+    assert wire.decode_imu(rclpy_ser.serialize_message(m)) == (stamp, frame, tuple(v[:3]),
+                                                                tuple(v[3:]))
+    w = WrenchStamped()
+    w.header.stamp.sec, w.header.stamp.nanosec = stamp
+    w.header.frame_id = frame
+    (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z,
+     w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z) = v
+    assert wire.decode_wrench(rclpy_ser.serialize_message(w)) == (stamp, frame, tuple(v))
+
+
+@given(st.lists(text, max_size=6), st.data())
+@settings(max_examples=60, deadline=None)
+def test_decode_joint_state_with_any_lengths(names, data):
+    m = JointState(name=names)
+    m.position = data.draw(st.lists(finite, max_size=7))
+    m.velocity = data.draw(st.lists(finite, max_size=7))
+    m.effort = data.draw(st.lists(finite, max_size=7))
+    stamp, frame, n, p, v, e = wire.decode_joint_state(rclpy_ser.serialize_message(m))
+    assert (n, list(p), list(v), list(e)) == (names, m.position.tolist(), m.velocity.tolist(),
+                                              m.effort.tolist())
+
+
+def test_big_endian_is_read():
+    body = struct.pack('>iI', 3, 4) + struct.pack('>I', 5) + b'base\x00' + b'\x00' * 7 \
+        + struct.pack('>6d', 1, 2, 3, 4, 5, 6)
+    assert wire.decode_wrench(b'\x00\x00\x00\x00' + body) == ((3, 4), 'base', (1, 2, 3, 4, 5, 6))
+
+
+# ---- malformed input: a WireError, nothing else ----------------------------------------------------
+DECODERS = (wire.decode_odometry, wire.decode_imu, wire.decode_joint_state, wire.decode_wrench)
+
+
+@pytest.mark.parametrize('decode', DECODERS)
+def test_every_truncation_is_refused(decode):
+    good = {wire.decode_odometry: wire.odometry_encoder('odom', 'base_link').encode(1, 2, *[0.5] * 13),
+            wire.decode_imu: wire.imu_encoder('base_link').encode(1, 2, *[0.5] * 10),
+            wire.decode_joint_state: wire.joint_state_encoder('b', ['a', 'bb']).encode(1, 2, *[1.0] * 6),
+            wire.decode_wrench: wire.wrench_encoder('base_link').encode(1, 2, *[0.5] * 6)}[decode]
+    decode(good)
+    for cut in range(len(good)):
+        with pytest.raises(wire.WireError):
+            decode(good[:cut])
+
+
+@given(st.binary(max_size=800))
+@settings(max_examples=300, deadline=None)
+def test_arbitrary_bytes_decode_or_are_refused(data):
+    for decode in DECODERS:
+        for payload in (data, wire.LITTLE + data):
+            try:
+                decode(payload)
+            except wire.WireError:
+                pass
+
+
+def test_a_huge_sequence_count_is_refused_without_allocating():
+    data = wire.LITTLE + struct.pack('<iI', 0, 0) + struct.pack('<I', 1) + b'\x00' \
+        + b'\x00' * 3 + struct.pack('<I', 2**31)
+    with pytest.raises(wire.WireError):
+        wire.decode_joint_state(data)
+
+
+def test_pure_module_does_not_import_rclpy():
+    import subprocess
+    import sys
+    code = 'import sys, vsc_plant.wire; assert "rclpy" not in sys.modules'
+    subprocess.run([sys.executable, '-c', code], check=True)
