@@ -5,7 +5,8 @@ Prints a table (figure, target, measured, pass/fail) and writes it as JSON to
 in this one run; ratios (loop against the messaging ceiling) cancel the machine's speed,
 which on these shared 2-core machines varies by tens of percent from run to run.
 
-    .venv/bin/python bench/run_bench.py [--quick] [--only NAME ...]
+    .venv/bin/python bench/run_bench.py [--quick] [--realtime-seconds S] [--memory-seconds S]
+                                        [--no-fmvss]
 """
 from __future__ import annotations
 
@@ -40,6 +41,37 @@ def loop(tmp: Path, name: str, duration: float, *extra: str):
     return result, size
 
 
+def _rss(pid: int) -> int:
+    """Resident set size [bytes] of a process (Linux)."""
+    with open(f'/proc/{pid}/status') as f:
+        for line in f:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def memory_growth(tmp: Path, seconds: float) -> tuple[int, int]:
+    """RSS of a lockstep ``vsc_run`` (1 kHz, recording, until stopped) at one minute (or a
+    tenth of the run, if shorter) and at the end of ``seconds`` of wall time."""
+    import signal
+    proc = subprocess.Popen([sys.executable, '-m', 'vsc_bringup.run', '--duration', '0',
+                             '--bag', str(tmp / 'memory'), '--progress', '0',
+                             '--domain-id', str(_domain())],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        start = time.monotonic()
+        mark = min(60.0, seconds / 10.0)
+        time.sleep(mark)
+        first = _rss(proc.pid)
+        time.sleep(max(seconds - (time.monotonic() - start), 0.0))
+        last = _rss(proc.pid)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+        shutil.rmtree(tmp / 'memory', ignore_errors=True)
+    return first, last
+
+
 def percentile(values, q):
     values = sorted(values)
     if not values:
@@ -51,6 +83,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--quick', action='store_true', help='shorter runs (less accurate)')
     ap.add_argument('--realtime-seconds', type=float, default=60.0)
+    ap.add_argument('--memory-seconds', type=float, default=600.0,
+                    help='wall time of the lockstep run whose memory is watched (0: skip)')
+    ap.add_argument('--no-fmvss', action='store_true', help='skip the FMVSS 126 series timing')
     args = ap.parse_args()
     scale = 0.3 if args.quick else 1.0
     rows: list[dict] = []
@@ -70,16 +105,25 @@ def main() -> int:
         us_c = measure('combined', 3000, 5)
         row('1. plant RK4 step, 1 ms, linear Fx (paper model)', '<= 40', us, 'us', us <= 40.0)
         row('1. plant RK4 step, 1 ms, MF94 combined slip', '<= 40', us_c, 'us', us_c <= 40.0)
+        from plant_numpy import compare
+        numpy_ratio = compare(model='combined', steps=int(2000 * scale) or 200, repeats=5)
+        row('1. same model with small numpy arrays / pure Python', 'info',
+            numpy_ratio['ratio'], 'x', None, f"numpy {numpy_ratio['numpy_us']:.0f} us/step")
 
         # 2. lockstep loop in one process, and the messaging ceiling in the same run
         from ceiling import ceiling_steps_per_s
-        ceiling = ceiling_steps_per_s(int(3000 * scale), _domain())
+        ceiling = ceiling_steps_per_s(int(3000 * scale), _domain(), transport='wire')
+        typed = ceiling_steps_per_s(int(3000 * scale), _domain(), transport='typed')
         res, size = loop(tmp, 'loop_1khz', 10.0 * scale)
         rt = res.sim_time / res.wall_time
-        row('2. messaging ceiling, same topics, lockstep, 1 process', 'info', ceiling, 'steps/s',
-            None)
+        row('2. messaging ceiling, same topics, as the nodes send them', 'info', ceiling,
+            'steps/s', None, 'serialised publish, raw subscriptions (vsc_plant.wire)')
+        row('2. messaging ceiling, same topics, typed messages', 'info', typed, 'steps/s', None,
+            'what the nodes avoid')
         row('2. lockstep loop, 1 kHz, 1 process, recording', '>= 2', rt, 'x RT', rt >= 2.0)
-        row('2. loop / messaging ceiling', '>= 0.70', rt * 1000.0 / ceiling, '', rt * 1000.0 / ceiling >= 0.7)
+        row('2. loop / messaging ceiling (same transport)', '>= 0.70', rt * 1000.0 / ceiling, '',
+            rt * 1000.0 / ceiling >= 0.7)
+        row('2. loop / typed messaging ceiling', 'info', rt * 1000.0 / typed, '', None)
         res10, _ = loop(tmp, 'loop_100hz', 20.0 * scale, '--control-period', '0.01')
         rt10 = res10.sim_time / res10.wall_time
         row('2. lockstep loop, 10 ms control period, 1 process', '>= 10', rt10, 'x RT', rt10 >= 10)
@@ -105,6 +149,29 @@ def main() -> int:
             rr.late_answers, 'steps', rr.late_answers == 0)
         row('4. realtime 1 kHz: loop latency p50', 'info', percentile(lat, 50), 'ms', None)
         row('4. realtime 1 kHz: loop latency p99', '< 1', p99, 'ms', p99 < 1.0)
+        rp, _ = loop(tmp, 'realtime_proc', seconds, '--mode', 'realtime', '--processes')
+        # processes: the plant's own figures are in its log; the bag shows the answers
+        answered = rp.counts.get('/vsc/brake_torque', 0)
+        row(f'4. realtime 1 kHz {seconds:.0f} s, 3 processes: states recorded', 'info',
+            rp.counts.get('/vsc/odom', 0), 'states', None,
+            f'{answered} brake answers recorded')
+
+        # 6. the FMVSS 126 series of the evaluation
+        if not args.no_fmvss:
+            start = time.monotonic()
+            subprocess.run([sys.executable, '-m', 'vsc_bringup.evaluate', '--no-paper',
+                            '--out', str(tmp / 'fmvss')], check=True,
+                           stdout=subprocess.DEVNULL)
+            minutes = (time.monotonic() - start) / 60.0
+            row('6. FMVSS 126 series (2 cars x 3 controllers, all runs)', '< 5', minutes,
+                'min', minutes < 5.0)
+
+        # 7. memory of a long lockstep run
+        if args.memory_seconds > 0:
+            first, last = memory_growth(tmp, args.memory_seconds * scale)
+            growth = 100.0 * (last - first) / first
+            row(f'7. resident memory growth after the first minute ({args.memory_seconds * scale:.0f} s run)',
+                '< 5', growth, '%', growth < 5.0, f'{first / 2**20:.0f} -> {last / 2**20:.0f} MiB')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -43,6 +43,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from vsc_plant import interface as itf
+from vsc_plant import wire
 from vsc_plant.ros_common import STREAM_QOS, StopOnSignals, make_executor, spin_until_done
 
 KINDS = ('brake_nan', 'brake_unknown_wheel', 'brake_missing_wheel', 'wrench_nan',
@@ -143,7 +144,7 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
     from vsc_controller.node import ControllerNode
     from vsc_plant.node import PlantNode
 
-    from vsc_bringup.bag.reader import read_with_mcap
+    from vsc_bringup.bag.reader import iter_raw
     from vsc_bringup.recorder import Recorder
     from vsc_bringup.run import _wait_for_matches, ros_arguments, scenario_path
 
@@ -199,10 +200,13 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
     # non-finite recorded state must be one of those. The plant checks its own state after
     # every step and stops at the first non-finite one, so a completed run with a finite
     # final state integrated nothing from a bad message.
-    states = read_with_mcap(bag)[itf.ODOM]
-    bad_recorded = sum(1 for _, m in states if not all(math.isfinite(v) for v in (
-        m.twist.twist.linear.x, m.twist.twist.linear.y, m.twist.twist.angular.z,
-        m.pose.pose.position.x, m.pose.pose.position.y)))
+    # (Streamed, not loaded: a 10-minute soak at 1 kHz records about 1.3 GB.)
+    n_states = bad_recorded = 0
+    for _, _, data in iter_raw(bag, [itf.ODOM]):
+        n_states += 1
+        u, v, _, _, _, r = wire.decode_odometry(data)[3]
+        if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(r)):
+            bad_recorded += 1
     finite = bad_recorded == injector.injected['odom_nan']
     plant_finite = all(math.isfinite(v) for v in plant.sim.state)
     print(f'soak: {duration:.0f} s simulated in {wall:.0f} s wall, '
@@ -213,7 +217,7 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
           f'(total {sum(links.injected.values())}, over {links.links} links)')
     print('detected:', ', '.join(f'{k} {n}' for k, n in detected.items()))
     print(f'non-finite recorded odometry: {bad_recorded} (all injected: {finite}); plant '
-          f'state finite at the end: {plant_finite}; {len(states)} odometry messages')
+          f'state finite at the end: {plant_finite}; {n_states} odometry messages')
     ok = completed and finite and plant_finite
     print('soak:', 'PASS' if ok else 'FAIL')
     return 0 if ok else 1

@@ -13,7 +13,7 @@ stored by the recorder (metadata record ``vsc_run``) come back with :func:`read_
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Sequence
 
 import yaml
 
@@ -82,6 +82,19 @@ def read_with_mcap(bag: Path | str) -> Messages:
                 log_time_order=False):
             out.setdefault(channel.topic, []).append((message.log_time, decoded))
     return _sorted(out)
+
+
+def iter_raw(bag: Path | str, topics: Sequence[str] | None = None
+             ) -> Iterator[tuple[str, int, bytes]]:
+    """Stream (topic, log time [ns], CDR bytes) of a bag in file order, without decoding:
+    constant memory for bags of any size (decode with :mod:`vsc_plant.wire` or rclpy)."""
+    from mcap.reader import make_reader
+
+    with open(mcap_path(bag), 'rb') as stream:
+        reader = make_reader(stream)
+        for _schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics is not None else None, log_time_order=False):
+            yield channel.topic, message.log_time, message.data
 
 
 def read_metadata_records(bag: Path | str) -> dict[str, dict[str, str]]:
