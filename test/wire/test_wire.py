@@ -200,3 +200,44 @@ def test_pure_module_does_not_import_rclpy():
     import sys
     code = 'import sys, vsc_plant.wire; assert "rclpy" not in sys.modules'
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+# ---- the fast little-endian decoders against the readable ones -------------------------------
+PAIRS = ((wire.decode_odometry, wire._odometry), (wire.decode_imu, wire._imu),
+         (wire.decode_joint_state, wire._joint_state), (wire.decode_wrench, wire._wrench))
+
+
+def _outcome(decode, data):
+    try:
+        return decode(data)
+    except wire.WireError:
+        return 'refused'
+
+
+@given(st.binary(max_size=600), st.integers(0, 3))
+@settings(max_examples=400, deadline=None)
+def test_fast_decoders_agree_with_the_readable_ones_on_any_bytes(data, which):
+    fast, slow = PAIRS[which]
+    payload = wire.LITTLE + data
+    assert _outcome(fast, payload) == _outcome(slow, payload)
+
+
+@given(st.lists(text, max_size=5), st.data(), stamps, text)
+@settings(max_examples=100, deadline=None)
+def test_fast_decoders_agree_on_real_messages_and_their_truncations(names, data, stamp, frame):
+    m = JointState(name=names)
+    m.header.frame_id = frame
+    m.header.stamp.sec, m.header.stamp.nanosec = stamp
+    m.velocity = data.draw(st.lists(finite, max_size=4))
+    o = Odometry()
+    o.header.frame_id, o.child_frame_id = frame, frame[::-1]
+    o.twist.twist.angular.z = 3.0
+    i = Imu()
+    i.header.frame_id = frame
+    w = WrenchStamped()
+    w.header.frame_id = frame
+    cut = data.draw(st.integers(0, 40))
+    for (fast, slow), msg in zip(PAIRS, (o, i, m, w)):
+        raw = rclpy_ser.serialize_message(msg)
+        assert fast(raw) == slow(raw)
+        assert _outcome(fast, raw[:len(raw) - cut]) == _outcome(slow, raw[:len(raw) - cut])

@@ -112,6 +112,22 @@ _BUFFER = 32  # states kept for stamp matching (32 ms at 1 kHz)
 PENDING_WAIT = 0.005  # s (wall) a wrench waits for the state of its stamp
 
 
+def _joint_layout(names: list[str]) -> tuple[tuple[int, int], tuple[int, ...]] | str:
+    """Indices of steer_fl, steer_fr and the wheels in a JointState's names, or the reason
+    the names are refused (duplicates, unknown wheel/steer joints, missing ones). Other
+    joints (e.g. ``steering_wheel``) are ignored."""
+    if len(set(names)) != len(names):
+        return 'duplicate joint names'
+    unknown = [n for n in names if n.startswith(('wheel_', 'steer_')) and n not in _KNOWN_JOINTS]
+    if unknown:
+        return f'unknown wheel/steer joint(s) {", ".join(unknown)}'
+    index = {n: i for i, n in enumerate(names)}
+    missing = [n for n in (*interface.STEER_JOINTS, *interface.WHEELS) if n not in index]
+    if missing:
+        return f'missing {", ".join(missing)}'
+    return (index['steer_fl'], index['steer_fr']), tuple(index[n] for n in interface.WHEELS)
+
+
 def _finite(*values: float) -> bool:
     return all(math.isfinite(x) for x in values)
 
@@ -155,6 +171,7 @@ class AllocatorNode(Node):
         self._odom: deque[tuple[int, float, float, float]] = deque(maxlen=_BUFFER)
         self._joints: deque[tuple[int, tuple[float, float], tuple[float, ...]]] = deque(
             maxlen=_BUFFER)
+        self._layouts: dict[tuple[str, ...], Any] = {}   # joint-name lists seen -> indices
         self._request = (0.0, 0.0)  # last good (Ur, Uv)
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
         self._last_wrench_ns: int | None = None
@@ -247,29 +264,26 @@ class AllocatorNode(Node):
         except wire.WireError as err:
             self._reject('joint_states', f'malformed: {err}')
             return
+        layout = self._layouts.get(tuple(names))
+        if layout is None:                  # a name list not seen before: check it once
+            if len(self._layouts) > 16:
+                self._layouts.clear()
+            layout = self._layouts[tuple(names)] = _joint_layout(names)
         reason = None
-        if len(set(names)) != len(names):
-            reason = 'duplicate joint names'
+        if isinstance(layout, str):
+            reason = layout
         elif position and len(position) != len(names):
             reason = 'position and name lengths differ'
         elif velocity and len(velocity) != len(names):
             reason = 'velocity and name lengths differ'
+        elif not position or not velocity:
+            reason = 'missing positions (steer angles) or velocities (wheel speeds)'
         else:
-            unknown = [n for n in names if n.startswith(('wheel_', 'steer_'))
-                       and n not in _KNOWN_JOINTS]
-            if unknown:
-                reason = f'unknown wheel/steer joint(s) {", ".join(unknown)}'
-        if reason is None:
-            index = {n: i for i, n in enumerate(names)}
-            missing = [n for n in interface.WHEELS if n not in index or not velocity]
-            missing += [n for n in interface.STEER_JOINTS if n not in index or not position]
-            if missing:
-                reason = f'missing {", ".join(missing)}'
-            else:
-                steer = (position[index['steer_fl']], position[index['steer_fr']])
-                omegas = tuple(velocity[index[n]] for n in interface.WHEELS)
-                if not _finite(*steer, *omegas):
-                    reason = 'non-finite steer angle or wheel speed'
+            (i_fl, i_fr), wheels = layout
+            steer = (position[i_fl], position[i_fr])
+            omegas = tuple(velocity[i] for i in wheels)
+            if not _finite(*steer, *omegas):
+                reason = 'non-finite steer angle or wheel speed'
         if reason is not None:
             self._reject('joint_states', reason)
             return

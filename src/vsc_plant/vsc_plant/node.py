@@ -126,11 +126,12 @@ class PlantNode(Node):
         self.k = 0               # control periods completed
         self._awaiting: int | None = None    # stamp [ns] whose brake answer we wait for
         self._sent_wall = 0.0
+        self._sent: dict[int, float] = {}    # stamp [ns] -> wall time its state was sent
         self._newest = (0.0, 0.0, 0.0, 0.0)  # realtime: newest valid torque
         self._newest_stamp = -1
         #: wall-clock seconds from publishing a state to receiving the brake torque answering
-        #: it (the loop latency; the last 100,000 answers), and in realtime mode the ticks at
-        #: which the answer to the previous state had not arrived yet
+        #: it (the loop latency, late answers included; the last 100,000 answers), and in
+        #: realtime mode the ticks at which the answer to the previous state had not arrived
         self.latencies: deque[float] = deque(maxlen=100_000)
         self.late_answers = 0
         self._started = False
@@ -163,6 +164,7 @@ class PlantNode(Node):
 
     # ---- messages (templates built once, numbers filled in per step: vsc_plant.wire) -----
     def _init_messages(self) -> None:
+        self._wheel_names = list(itf.WHEELS)
         self.enc_clock = wire.clock_encoder()
         self.enc_odom = wire.odometry_encoder(itf.ODOM_FRAME, itf.BASE_FRAME)
         self.enc_imu = wire.imu_encoder(itf.BASE_FRAME)
@@ -208,6 +210,13 @@ class PlantNode(Node):
         or a non-finite value. Negative torques are applied as zero (a brake cannot push)
         and logged.
         """
+        if len(effort) == 4 and names == self._wheel_names:     # the usual message: in order
+            torques = effort
+            if math.isfinite(torques[0] + torques[1] + torques[2] + torques[3]):
+                if min(torques) < 0.0:
+                    self.get_logger().warning('negative brake torque applied as zero',
+                                              throttle_duration_sec=1.0)
+                return torques  # type: ignore[return-value]
         reason = None
         if len(names) != len(effort):
             reason = f'{len(names)} names but {len(effort)} efforts'
@@ -241,8 +250,9 @@ class PlantNode(Node):
         if torques is None:
             return
         stamp = wire.stamp_ns(stamp_pair)
-        if stamp == self._awaiting:
-            self.latencies.append(time.monotonic() - self._sent_wall)
+        sent = self._sent.pop(stamp, None)
+        if sent is not None:
+            self.latencies.append(time.monotonic() - sent)
         if self.mode == 'realtime':
             # newest wins, by stamp: an answer older than the one applied (stamps going
             # backwards) or to a state not published yet (a jump ahead) is refused
@@ -284,9 +294,13 @@ class PlantNode(Node):
         self._publish_and_wait()
 
     def _publish_and_wait(self) -> None:
+        sent = time.monotonic()
         self.publish_state()
         self._awaiting = round(self.sim.t * 1e9)
         self._sent_wall = time.monotonic()
+        if len(self._sent) >= 64:                  # answers that never came: forget the oldest
+            del self._sent[next(iter(self._sent))]
+        self._sent[self._awaiting] = sent
 
     def start(self) -> None:
         """Begin stepping (for ``autostart: false``); the start-up wait still applies."""

@@ -241,9 +241,10 @@ def stamp_ns(stamp: tuple[int, int]) -> int:
     return stamp[0] * 1_000_000_000 + stamp[1]
 
 
-def decode_odometry(data: bytes) -> tuple[tuple[int, int], str, str, tuple[float, ...]]:
-    """nav_msgs/Odometry -> (stamp (sec, nanosec), frame_id, child_frame_id,
-    twist (linear x y z, angular x y z))."""
+# Readable decoders: any byte order, every field through _Reader. The public decoders below
+# take a fast path for little-endian data (all that ROS 2 middlewares send in practice) and
+# fall back to these; test/wire checks that both give the same result or both refuse.
+def _odometry(data: bytes) -> tuple[tuple[int, int], str, str, tuple[float, ...]]:
     r = _Reader(data)
     stamp = r.time()
     frame, child = r.string(), r.string()
@@ -253,8 +254,7 @@ def decode_odometry(data: bytes) -> tuple[tuple[int, int], str, str, tuple[float
     return stamp, frame, child, twist
 
 
-def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tuple[float, ...]]:
-    """sensor_msgs/Imu -> (stamp, frame_id, angular velocity xyz, linear acceleration xyz)."""
+def _imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tuple[float, ...]]:
     r = _Reader(data)
     stamp = r.time()
     frame = r.string()
@@ -266,9 +266,8 @@ def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tu
     return stamp, frame, w, a
 
 
-def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tuple[float, ...],
-                                             tuple[float, ...], tuple[float, ...]]:
-    """sensor_msgs/JointState -> (stamp, frame_id, names, position, velocity, effort)."""
+def _joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tuple[float, ...],
+                                       tuple[float, ...], tuple[float, ...]]:
     r = _Reader(data)
     stamp = r.time()
     frame = r.string()
@@ -276,9 +275,125 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
     return stamp, frame, names, r.double_seq(), r.double_seq(), r.double_seq()
 
 
-def decode_wrench(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...]]:
-    """geometry_msgs/WrenchStamped -> (stamp, frame_id, (force xyz, torque xyz))."""
+def _wrench(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...]]:
     r = _Reader(data)
     stamp = r.time()
     frame = r.string()
     return stamp, frame, r.doubles(6)
+
+
+# ---- fast little-endian path ---------------------------------------------------------------
+_LE = b'\x00\x01'
+_HEAD = struct.Struct('<iII')           # stamp sec, nanosec, frame_id length
+_U32 = struct.Struct('<I').unpack_from
+_D6 = struct.Struct('<6d').unpack_from
+_D3 = struct.Struct('<3d').unpack_from
+
+
+def _text(data: bytes, at: int, n: int) -> str:
+    """The CDR string of length field ``n`` whose bytes start at ``at`` (NUL checked)."""
+    if n == 0:
+        return ''
+    if data[at + n - 1] != 0:
+        raise WireError('string without its terminating NUL')
+    return data[at:at + n - 1].decode('utf-8')
+
+
+def _header(data: bytes) -> tuple[tuple[int, int], str, int]:
+    """(stamp, frame_id, offset after the header) of a little-endian stamped message."""
+    sec, nsec, n = _HEAD.unpack_from(data, 4)
+    end = 16 + n
+    if end > len(data):
+        raise WireError('message truncated')
+    return (sec, nsec), _text(data, 16, n), end
+
+
+def _a8(pos: int) -> int:
+    """``pos`` rounded up to an 8-byte boundary of the payload (which starts at offset 4)."""
+    return pos + (-(pos - 4) & 7)
+
+
+def decode_odometry(data: bytes) -> tuple[tuple[int, int], str, str, tuple[float, ...]]:
+    """nav_msgs/Odometry -> (stamp (sec, nanosec), frame_id, child_frame_id,
+    twist (linear x y z, angular x y z))."""
+    if data[:2] != _LE:
+        return _odometry(data)
+    try:
+        stamp, frame, pos = _header(data)
+        pos += -pos & 3
+        (n,) = _U32(data, pos)
+        if pos + 4 + n > len(data):
+            raise WireError('message truncated')
+        child = _text(data, pos + 4, n)
+        at = _a8(pos + 4 + n) + 8 * (7 + 36)                  # skip pose and its covariance
+        if at + 8 * (6 + 36) > len(data):                       # twist and its covariance
+            raise WireError('message truncated')
+        return stamp, frame, child, _D6(data, at)
+    except (struct.error, UnicodeDecodeError, IndexError) as err:
+        raise WireError(str(err)) from None
+
+
+def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tuple[float, ...]]:
+    """sensor_msgs/Imu -> (stamp, frame_id, angular velocity xyz, linear acceleration xyz)."""
+    if data[:2] != _LE:
+        return _imu(data)
+    try:
+        stamp, frame, pos = _header(data)
+        at = _a8(pos) + 8 * (4 + 9)                            # skip orientation, covariance
+        if at + 8 * (3 + 9 + 3 + 9) > len(data):
+            raise WireError('message truncated')
+        return stamp, frame, _D3(data, at), _D3(data, at + 8 * 12)
+    except (struct.error, UnicodeDecodeError, IndexError) as err:
+        raise WireError(str(err)) from None
+
+
+def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tuple[float, ...],
+                                             tuple[float, ...], tuple[float, ...]]:
+    """sensor_msgs/JointState -> (stamp, frame_id, names, position, velocity, effort)."""
+    if data[:2] != _LE:
+        return _joint_state(data)
+    try:
+        stamp, frame, pos = _header(data)
+        pos += -pos & 3
+        (count,) = _U32(data, pos)
+        if count > len(data):
+            raise WireError('sequence longer than the message')
+        pos += 4
+        names: list[str] = []
+        for _ in range(count):
+            pos += -pos & 3
+            (n,) = _U32(data, pos)
+            if pos + 4 + n > len(data):
+                raise WireError('message truncated')
+            names.append(_text(data, pos + 4, n))
+            pos += 4 + n
+        arrays = []
+        for _ in range(3):
+            pos += -pos & 3
+            (n,) = _U32(data, pos)
+            pos += 4
+            if n:
+                pos = _a8(pos)
+                if pos + 8 * n > len(data):
+                    raise WireError('message truncated')
+                arrays.append(struct.unpack_from(f'<{n}d', data, pos))
+                pos += 8 * n
+            else:
+                arrays.append(())
+        return stamp, frame, names, arrays[0], arrays[1], arrays[2]
+    except (struct.error, UnicodeDecodeError, IndexError) as err:
+        raise WireError(str(err)) from None
+
+
+def decode_wrench(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...]]:
+    """geometry_msgs/WrenchStamped -> (stamp, frame_id, (force xyz, torque xyz))."""
+    if data[:2] != _LE:
+        return _wrench(data)
+    try:
+        stamp, frame, pos = _header(data)
+        at = _a8(pos)
+        if at + 48 > len(data):
+            raise WireError('message truncated')
+        return stamp, frame, _D6(data, at)
+    except (struct.error, UnicodeDecodeError, IndexError) as err:
+        raise WireError(str(err)) from None
