@@ -52,6 +52,7 @@ from vsc_plant.ros_common import STREAM_QOS, make_executor, spin_until_done
 from .bag.schema import starts_with_stamp
 from .bag.writer import (DEFAULT_CHUNK_SIZE, RUN_METADATA_NAME, BagError, BagFolderError,
                          BagWriteError, BagWriter, header_stamp_ns, software_version)
+from .bag.writer_process import BagWriterProcess
 
 __all__ = ['DEFAULT_TOPICS', 'Recorder', 'message_class', 'main']
 
@@ -68,6 +69,10 @@ DEFAULT_TOPICS: dict[str, str] = {
     interface.ALLOCATOR_MOMENT: 'geometry_msgs/msg/Vector3Stamped',
     interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
 }
+
+
+#: How a Recorder writes its bag: in its own process, or in a child process.
+WRITERS = {'inline': BagWriter, 'process': BagWriterProcess}
 
 
 def message_class(type_name: str) -> type:
@@ -108,6 +113,9 @@ class Recorder(Node):
     :param qos: subscription QoS, one for all topics or per topic; default STREAM_QOS.
     :param on_flush: called (in the executor thread) after each fsync with the number of
         messages now on disk.
+    :param writer: ``inline`` (the bag is written in this process) or ``process`` (written by
+        a child process on another core: :class:`~vsc_bringup.bag.writer_process.BagWriterProcess`;
+        what ``vsc_run`` uses).
     """
 
     def __init__(self, topics: Mapping[str, str] | None = None, *, bag_dir: Path | str,
@@ -116,17 +124,20 @@ class Recorder(Node):
                  qos: QoSProfile | Mapping[str, QoSProfile] | None = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, flush_period_s: float = 1.0,
                  on_flush: Callable[[int], None] | None = None, compression: str = 'none',
-                 **node_kwargs: Any) -> None:
+                 writer: str = 'inline', **node_kwargs: Any) -> None:
         super().__init__(node_name, context=context, **node_kwargs)
         self._topics = dict(DEFAULT_TOPICS if topics is None else topics)
         self._qos = {name: self._qos_for(qos, name) for name in self._topics}
         classes = {name: message_class(type_name) for name, type_name in self._topics.items()}
         self.version = software_version()
+        if writer not in WRITERS:
+            super().destroy_node()
+            raise ValueError(f"writer must be one of {', '.join(WRITERS)}, got {writer!r}")
         try:
-            self._writer = BagWriter(Path(bag_dir), chunk_size=chunk_size,
-                                     flush_period_s=flush_period_s, on_flush=on_flush,
-                                     compression=compression,
-                                     custom_data={'vsc_version': self.version})
+            self._writer = WRITERS[writer](Path(bag_dir), chunk_size=chunk_size,
+                                           flush_period_s=flush_period_s, on_flush=on_flush,
+                                           compression=compression,
+                                           custom_data={'vsc_version': self.version})
         except BaseException:
             super().destroy_node()
             raise
@@ -139,7 +150,7 @@ class Recorder(Node):
             self._settings = {
                 'node': self.get_fully_qualified_name(), 'bag_dir': str(self.bag_dir),
                 'topics': dict(self._topics), 'chunk_size': chunk_size,
-                'flush_period_s': flush_period_s,
+                'flush_period_s': flush_period_s, 'writer': writer,
                 'log_time': 'header stamp (CDR), recorder clock as fallback'}
             self.store_parameters(parameters_to_store or {})
         except BaseException:

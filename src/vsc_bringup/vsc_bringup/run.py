@@ -158,7 +158,7 @@ def _progress(plant, start: float, duration: float) -> None:
 
 def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
                    progress_s: float = 5.0, domain_id: int | None = None,
-                   compression: str = 'none') -> RunResult:
+                   compression: str = 'none', bag_writer: str = 'process') -> RunResult:
     """Build plant, controller, allocator and recorder in this process; spin to the end."""
     from vsc_allocator.node import AllocatorNode
     from vsc_controller.node import ControllerNode
@@ -181,7 +181,7 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         nodes.append(AllocatorNode(context=context))
         params = {n.get_name(): _node_parameters(n) for n in nodes}
         recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
-                            compression=compression)
+                            compression=compression, writer=bag_writer)
         ex = make_executor(context, executor)
         for n in (*nodes, recorder):
             ex.add_node(n)
@@ -269,7 +269,7 @@ def _executable(name: str) -> list[str]:
 
 def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                   domain_id: int | None = None, compression: str = 'none',
-                  executor: str = 'events') -> RunResult:
+                  executor: str = 'events', bag_writer: str = 'process') -> RunResult:
     """Each node in its own process, the recorder in this one."""
     from vsc_bringup.bag.reader import read_metadata_yaml  # noqa: F401  (import check)
     from vsc_bringup.recorder import Recorder
@@ -288,6 +288,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     recorder = None
     try:
         recorder = Recorder(bag_dir=bag, context=context, compression=compression,
+                            writer=bag_writer,
                             parameters_to_store={'ros_args': ros_args, 'processes': True})
         ex = make_executor(context, executor)
         ex.add_node(recorder)
@@ -447,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--domain-id', type=int, help='ROS domain id (default: ROS_DOMAIN_ID)')
     ap.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default='none',
                     help='MCAP chunk compression of the bag')
+    ap.add_argument('--bag-writer', choices=('process', 'inline'), default='process',
+                    help='write the bag in a child process (default: another core does the '
+                         'MCAP work) or in this one')
     return ap
 
 
@@ -467,9 +471,11 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     bag = args.bag or default_bag_dir(args.scenario, args)
     if args.processes:
         return run_processes(ros_args, bag, progress_s=args.progress, domain_id=args.domain_id,
-                             compression=args.compression, executor=args.executor)
+                             compression=args.compression, executor=args.executor,
+                             bag_writer=args.bag_writer)
     return run_in_process(ros_args, bag, executor=args.executor, progress_s=args.progress,
-                          domain_id=args.domain_id, compression=args.compression)
+                          domain_id=args.domain_id, compression=args.compression,
+                          bag_writer=args.bag_writer)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

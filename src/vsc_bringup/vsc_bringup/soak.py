@@ -161,7 +161,7 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
             rclpy.parameter.Parameter('expected_subscribers', value=3)])
         controller, allocator = ControllerNode(context=ctx), AllocatorNode(context=ctx)
         injector = FaultInjector(ctx, rate, seed)
-        recorder = Recorder(bag_dir=bag, context=ctx, parameters_to_store={'soak': {
+        recorder = Recorder(bag_dir=bag, context=ctx, writer='process', parameters_to_store={'soak': {
             'duration': duration, 'rate': rate, 'seed': seed}})
         nodes = [plant, controller, allocator, injector, recorder]
         links = LossyLinks(loss_rate, seed)
