@@ -127,9 +127,12 @@ def test_a_used_bag_folder_is_refused_before_the_run(tmp_path, domain_id, capsys
     assert (used / 'something.txt').read_text() == 'earlier run'     # nothing overwritten
 
 
-@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
-def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig):
-    """vsc_run spins a private context, which rclpy does not stop on a signal by itself."""
+@pytest.mark.parametrize('sig, group', [('SIGINT', False), ('SIGTERM', False),
+                                        ('SIGINT', True)])
+def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig, group):
+    """vsc_run spins a private context, which rclpy does not stop on a signal by itself.
+    ``group``: Ctrl-C in a terminal, which signals the bag writer's child process too."""
+    import os
     import signal
     import subprocess
     import sys
@@ -137,12 +140,16 @@ def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig):
     bag = tmp_path / 'stopped'
     proc = subprocess.Popen([sys.executable, '-m', 'vsc_bringup.run', '--duration', '60',
                              '--bag', str(bag), '--progress', '0'], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=group)
     deadline = time.monotonic() + 30
     while not (bag / 'stopped_0.mcap').exists() and time.monotonic() < deadline:
         time.sleep(0.1)
     time.sleep(1.0)                                   # the loop is running
-    proc.send_signal(getattr(signal, sig))
+    if group:
+        os.killpg(proc.pid, getattr(signal, sig))
+    else:
+        proc.send_signal(getattr(signal, sig))
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 1, err                  # not completed, but ended cleanly
     assert 'STOPPED EARLY' in out and 'bag closed' in out

@@ -22,7 +22,9 @@ out /vsc/allocator/yaw_moment  geometry_msgs/Vector3Stamped x = achieved yaw mom
                                                            z = Uv passed through [N]
 =============================  ==========================  ====================================
 
-Both outputs carry the stamp of the wrench they answer (the plant's lockstep matches it)
+Inputs are subscribed raw and decoded by :mod:`vsc_plant.wire`, outputs published as bytes
+built from templates (the same messages on the wire; bytes that are not a well-formed
+message are rejected and counted). Both outputs carry the stamp of the wrench they answer (the plant's lockstep matches it)
 and the frame ``base_link``. The achieved moment is that of the torques sent
 (``sum g_i T_i / r_e``), after the actuator model and the slip ceiling. Uv cannot be made
 by braking (module :mod:`vsc_allocator.allocation`); it is only reported.

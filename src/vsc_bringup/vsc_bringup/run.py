@@ -320,7 +320,8 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                 ex.spin_until_future_complete(never, timeout_sec=0.05)
                 for name, cmd in commands.items():
                     status = procs[name].poll()
-                    if status is not None and name not in result.node_exits:
+                    if status is not None and name not in result.node_exits \
+                            and not stop.requested:       # (Ctrl-C signals them too)
                         result.node_exits[name] = status
                         _report_exit(name, status, cmd, env)
                 if progress_s > 0 and time.monotonic() - last > progress_s:

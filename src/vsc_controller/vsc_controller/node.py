@@ -29,6 +29,10 @@ counted), and incomplete older sets are discarded when a newer set completes. dt
 difference of consecutive stamps; the first step, and the first after a gap longer than
 ``controller.state_timeout`` or a refused state, does not integrate (adaptation, integral).
 
+On the wire: the three inputs are subscribed raw and decoded by :mod:`vsc_plant.wire` (only
+the fields above); the outputs are published as bytes built from templates. Bytes that are
+not a well-formed message of the topic's type are refused and counted as ``bad_input``.
+
 Bad input: a NaN/inf in any used field, a missing ``steering_wheel`` entry, frames other than
 ``odom`` -> ``base_link`` (odometry) and ``base_link`` (IMU), or a state whose
 stamp is older than ``controller.state_timeout`` relative to the node's clock (sim time by

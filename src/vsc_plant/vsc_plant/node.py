@@ -5,6 +5,9 @@ order: ``/clock`` (rosgraph_msgs/Clock), ``/vsc/odom`` (nav_msgs/Odometry), ``/v
 (sensor_msgs/Imu), ``/vsc/joint_states`` (sensor_msgs/JointState). Subscribes
 ``/vsc/brake_torque`` (sensor_msgs/JointState, effort [N m] per wheel name).
 
+The messages are built as bytes from templates (:mod:`vsc_plant.wire`) and the brake torque
+is subscribed raw: the same messages on the wire, without rclpy's per-field conversion.
+
 Message contents (SI, REP-103 axes, REP-105 frames):
 
 * Odometry: ``header.frame_id = odom``, ``child_frame_id = base_link``; pose = CoM position

@@ -61,7 +61,12 @@ def _close_inherited(keep: int) -> None:
 
 def _child_main(conn: Any, path: str, kwargs: dict[str, Any]) -> None:
     """The child: one BagWriter, fed by batches and commands until close or EOF."""
+    import signal
     _close_inherited(conn.fileno())
+    # Ctrl-C reaches the whole process group: the child must outlive it and finish the
+    # batches and the close its parent still sends. It ends on 'close' or on EOF.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     def reply(*item: Any) -> None:
         try:
             conn.send_bytes(pickle.dumps(item))
