@@ -72,6 +72,17 @@ def memory_growth(tmp: Path, seconds: float) -> tuple[int, int]:
     return first, last
 
 
+def plant_diagnostics(bag: Path) -> dict[str, str]:
+    """The plant's counters in the last /diagnostics message of a bag."""
+    from vsc_bringup.bag.reader import read_with_mcap
+    last: dict[str, str] = {}
+    for _, msg in read_with_mcap(bag).get('/diagnostics', []):
+        for status in msg.status:
+            if status.name.startswith('plant:'):
+                last = {kv.key: kv.value for kv in status.values}
+    return last
+
+
 def percentile(values, q):
     values = sorted(values)
     if not values:
@@ -150,11 +161,13 @@ def main() -> int:
         row('4. realtime 1 kHz: loop latency p50', 'info', percentile(lat, 50), 'ms', None)
         row('4. realtime 1 kHz: loop latency p99', '< 1', p99, 'ms', p99 < 1.0)
         rp, _ = loop(tmp, 'realtime_proc', seconds, '--mode', 'realtime', '--processes')
-        # processes: the plant's own figures are in its log; the bag shows the answers
-        answered = rp.counts.get('/vsc/brake_torque', 0)
-        row(f'4. realtime 1 kHz {seconds:.0f} s, 3 processes: states recorded', 'info',
-            rp.counts.get('/vsc/odom', 0), 'states', None,
-            f'{answered} brake answers recorded')
+        # the plant runs in its own process: its figures come from its last /diagnostics
+        plant = plant_diagnostics(tmp / 'realtime_proc')
+        row(f'4. realtime 1 kHz {seconds:.0f} s, 3 processes: states without answer in time',
+            'info', float(plant.get('late_answers', 'nan')), 'steps', None)
+        row('4. realtime 1 kHz, 3 processes: loop latency p99, last 1000 answers', 'info',
+            float(plant.get('latency_p99_ms', 'nan')), 'ms', None,
+            f"p50 {plant.get('latency_p50_ms', '?')} ms")
 
         # 6. the FMVSS 126 series of the evaluation
         if not args.no_fmvss:

@@ -42,6 +42,7 @@ anything runs.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections import deque
@@ -152,7 +153,8 @@ class PlantNode(Node):
             self, 'lockstep and inputs',
             lambda: {'periods': self.k, 'sim_time_s': round(self.sim.t, 6),
                      'missed_answers': self.misses, 'refused_brake_messages': self.rejected,
-                     'stale_brake_ticks': self.stale_brakes},
+                     'stale_brake_ticks': self.stale_brakes, 'late_answers': self.late_answers,
+                     **self.recent_latency_ms()},
             faults=('missed_answers', 'refused_brake_messages', 'stale_brake_ticks'),
             stamp_ns=lambda: round(self.sim.t * 1e9))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -164,6 +166,15 @@ class PlantNode(Node):
         self.get_logger().info(
             f'{vehicle_name(self)}: mode {self.mode}, dt {config.dt} s, control period '
             f"{node_params['control_period']} s, duration {self.duration or 'unbounded'} s")
+
+    def recent_latency_ms(self, n: int = 1000) -> dict[str, float]:
+        """p50 and p99 of the last ``n`` loop latencies [ms] (for /diagnostics)."""
+        count = len(self.latencies)
+        if count == 0:
+            return {}
+        recent = sorted(itertools.islice(self.latencies, max(count - n, 0), count))
+        return {'latency_p50_ms': round(1e3 * recent[len(recent) // 2], 3),
+                'latency_p99_ms': round(1e3 * recent[int(0.99 * (len(recent) - 1))], 3)}
 
     # ---- messages (templates built once, numbers filled in per step: vsc_plant.wire) -----
     def _init_messages(self) -> None:
