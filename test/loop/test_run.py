@@ -158,3 +158,15 @@ def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig, gro
               for t in meta['topics_with_message_count']}
     assert 0 < counts[itf.ODOM] < 60_000
     assert len(read_with_mcap(bag)[itf.ODOM]) == counts[itf.ODOM]
+
+
+def test_node_parameter_resolution(tmp_path):
+    """What vsc_run reads of the nodes' parameters: -p wins over a parameter file."""
+    from vsc_bringup.run import node_parameter
+    scenario = tmp_path / 's.yaml'
+    scenario.write_text('/**:\n  ros__parameters:\n    mode: realtime\n    control_period: 0.002\n')
+    args = ['--ros-args', '--params-file', str(scenario)]
+    assert node_parameter(args, 'control_period', 0.001) == 0.002
+    assert node_parameter(args + ['-p', 'control_period:=0.01'], 'control_period', 0.001) == 0.01
+    assert node_parameter(args, 'dt', 0.001) == 0.001
+    assert node_parameter(args + ['-p', 'mode:=lockstep'], 'mode', 'x') == 'lockstep'

@@ -415,13 +415,30 @@ def fetch_parameters(node: rclpy.node.Node, executor, target: str,
     return {n: parameter_value_to_python(v) for n, v in zip(names, got.values)}
 
 
+def node_parameter(ros_args: Sequence[str], name: str, default: Any) -> Any:
+    """The value the nodes get for a top-level parameter ``name``: the last ``-p name:=v``
+    of ``ros_args``, else the last ``--params-file`` that sets it for ``/**``, else
+    ``default``. (What rcl would resolve for these arguments, for the cases vsc_run makes.)"""
+    import yaml
+    value, from_flag = default, False
+    for i, a in enumerate(ros_args[:-1]):
+        nxt = ros_args[i + 1]
+        if a == '-p' and nxt.startswith(f'{name}:='):
+            value, from_flag = yaml.safe_load(nxt.split(':=', 1)[1]), True
+        elif a == '--params-file' and not from_flag:
+            try:
+                data = yaml.safe_load(Path(nxt).read_text()) or {}
+            except (OSError, yaml.YAMLError):
+                continue
+            params = (data.get('/**') or {}).get('ros__parameters') or {}
+            if name in params:
+                value = params[name]
+    return value
+
+
 def _control_period(ros_args: Sequence[str]) -> float:
     """The control period the nodes were given (flag, user args or scenario, else 1 ms)."""
-    period = 0.001
-    for i, a in enumerate(ros_args):
-        if a == '-p' and i + 1 < len(ros_args) and ros_args[i + 1].startswith('control_period:='):
-            period = float(ros_args[i + 1].split(':=', 1)[1])
-    return period
+    return float(node_parameter(ros_args, 'control_period', 0.001))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -470,13 +487,14 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     scenario = scenario_path(args.scenario)
     ros_args = ros_arguments(scenario, overrides_from_flags(args), extra)
     bag = args.bag or default_bag_dir(args.scenario, args)
+    writer = args.bag_writer
     if args.processes:
         return run_processes(ros_args, bag, progress_s=args.progress, domain_id=args.domain_id,
                              compression=args.compression, executor=args.executor,
-                             bag_writer=args.bag_writer)
+                             bag_writer=writer)
     return run_in_process(ros_args, bag, executor=args.executor, progress_s=args.progress,
                           domain_id=args.domain_id, compression=args.compression,
-                          bag_writer=args.bag_writer)
+                          bag_writer=writer)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
