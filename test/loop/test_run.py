@@ -170,3 +170,23 @@ def test_node_parameter_resolution(tmp_path):
     assert node_parameter(args + ['-p', 'control_period:=0.01'], 'control_period', 0.001) == 0.01
     assert node_parameter(args, 'dt', 0.001) == 0.001
     assert node_parameter(args + ['-p', 'mode:=lockstep'], 'mode', 'x') == 'lockstep'
+
+
+@pytest.mark.parametrize('name', ['plant', 'controller', 'allocator'])
+def test_a_node_process_ends_cleanly_on_sigint(ros_env, name):
+    """``ros2 run``-style node processes: SIGINT ends them between two callbacks, exit 0,
+    nothing raised (rclpy's own handler would invalidate the context under a callback)."""
+    import signal
+    import subprocess
+    import time
+
+    from vsc_bringup.run import _executable
+    extra = ['--ros-args', '-p', 'duration:=0.0'] if name == 'plant' else []   # until stopped
+    cmd = _executable(name) + extra
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(2.5)                                   # up and running (the plant free-runs)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert 'Traceback' not in err and 'FATAL' not in err, err

@@ -59,12 +59,17 @@ def _gaps(stamps: list[float], longer_than: float) -> list[tuple[float, float]]:
     return [(a, b) for a, b in zip(stamps, stamps[1:]) if b - a > longer_than]
 
 
+def _wrenches(progress: str) -> int:
+    """The wrench count of a vsc_run progress line."""
+    return int(progress.split(' wrenches')[0].split()[-1])
+
+
 def _kill_and_restart(name: str, lines: Lines, pid: int, env: dict[str, str],
                       away: float, back: str) -> subprocess.Popen:
     """SIGKILL, wait ``away`` seconds, restart with the printed command, wait for ``back``."""
     os.kill(pid, signal.SIGKILL)
     i = lines.wait(f'vsc_run: {name} exited (signal 9)', 10.0)
-    command = lines.lines[i + 1].strip()         # the restart command vsc_run printed
+    command = lines.lines[lines.wait('ROS_DOMAIN_ID=', 10.0, after=i)].strip()  # printed by vsc_run
     words = shlex.split(command)
     child_env = dict(env)
     while '=' in words[0] and not words[0].startswith('-'):
@@ -140,10 +145,72 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
     assert all(e == [0.0] * 4 for e in away)
     # The allocator's outage: the only gap in the brake stream, and the stream back.
     (b0, b1), = _gaps([t for t, _ in brakes], 0.5)
-    assert b0 > w1 and b1 - b0 > AWAY and brakes[-1][0] > DURATION - 0.5
+    # (killed after the allocator saw the controller's wrenches again; the recorder may see
+    # the restarted controller later than that, so w1 can come after b0)
+    assert b0 > w0 + AWAY and b1 - b0 > AWAY and brakes[-1][0] > DURATION - 0.5
     # Meanwhile (until the restart) the plant applied zero torque after its brake_timeout.
     names = list(msgs[itf.JOINT_STATES][0][1].name)
     wheels = [names.index(w) for w in itf.WHEELS]
     applied = [[m.effort[i] for i in wheels] for _, m in msgs[itf.JOINT_STATES]
                if b0 + WATCHDOG + 2 * PERIOD < _stamp(m) < b0 + AWAY]
     assert applied and all(a == [0.0] * 4 for a in applied)
+
+
+def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_env):
+    """Lockstep, the default mode: with the controller killed, the plant waits
+    ``lockstep_timeout`` per step until the allocator's watchdog trips (sim time), then the
+    allocator answers every state with zero torque and the loop runs on; the restarted
+    controller rejoins and lockstep answers resume."""
+    bag = tmp_path / 'lockstep'
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'vsc_bringup.run', '--processes', '--control-period',
+         str(PERIOD), '--duration', '0', '--bag', str(bag), '--progress', '0.5',
+         '--domain-id', ros_env['ROS_DOMAIN_ID'], '--ros-args', '-p', 'lockstep_timeout:=0.02'],
+        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = Lines(proc.stderr)
+    restarted: list[subprocess.Popen] = []
+    try:
+        pid = int(lines.lines[lines.wait('started controller (pid')].split('(pid ')[1].rstrip(')'))
+        i = lines.wait('states recorded')
+        while int(lines.lines[i].split()[0]) < 1.0 / PERIOD:
+            i = lines.wait('states recorded', after=i)
+        restarted.append(_kill_and_restart('controller', lines, pid, ros_env, away=AWAY,
+                                           back='[allocator]: wrench stream resumed'))
+        # run on until the recorder has a second of the restarted controller's wrenches
+        i = lines.wait('states recorded', after=len(lines.lines) - 1)
+        first = _wrenches(lines.lines[i])
+        while _wrenches(lines.lines[i]) < first + 1.0 / PERIOD:
+            i = lines.wait('states recorded', after=i)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in restarted:
+            p.send_signal(signal.SIGINT)
+        for p in restarted:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    log = out + '\n'.join(lines.lines)
+    assert 'bag closed' in out, log
+    msgs = read_with_mcap(bag)
+    states = [_stamp(m) for _, m in msgs[itf.ODOM]]
+    assert not _gaps(states, 1.5 * PERIOD), log                 # lockstep: every state
+    wrench = [_stamp(m) for _, m in msgs[itf.WRENCH]]
+    w0 = _gaps(wrench, 0.5)[0][0]                # the last wrench before the kill
+    brakes = {_stamp(m): list(m.effort) for _, m in msgs[itf.BRAKE_TORQUE]}
+    # While the controller is away, once the allocator's watchdog has tripped, every state
+    # is answered (the plant does not wait), with zero torque until the restarted controller
+    # commands a brake again.
+    outage = [t for t in states if t > w0 + WATCHDOG + 2 * PERIOD]
+    other = next((i for i, t in enumerate(outage) if brakes.get(t) != [0.0] * 4), len(outage))
+    # the controller was away for more than AWAY of wall time, the loop ran >= 1x real time
+    assert other >= AWAY / PERIOD, (f'only {other} states answered with zero after the trip',
+                                    log[-3000:])
+    # After the restart the controller answers the states again: the last second before the
+    # end has a wrench for every state.
+    wrenched = set(wrench)
+    last = [t for t in states if wrench[-1] - 1.0 < t <= wrench[-1]]
+    assert wrench[-1] > w0 + AWAY + 1.0 and all(t in wrenched for t in last), log[-3000:]

@@ -326,9 +326,11 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                         _report_exit(name, status, cmd, env)
                 if progress_s > 0 and time.monotonic() - last > progress_s:
                     last = time.monotonic()
-                    n = recorder.counts.get(itf.CLOCK, 0)
-                    print(f'  {n} states recorded, {last - start:6.1f} s wall', file=sys.stderr,
-                          flush=True)
+                    counts = recorder.counts
+                    print(f'  {counts.get(itf.CLOCK, 0)} states recorded, '
+                          f'{counts.get(itf.WRENCH, 0)} wrenches, '
+                          f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
+                          f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
         result.wall_time = time.monotonic() - start
         ex.spin_until_future_complete(never, timeout_sec=1.0)   # the last answers
         result.completed = procs['plant'].poll() == 0 and not stop.requested

@@ -261,15 +261,21 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
     ``VSC_EXECUTOR`` (``events`` or ``single``) says otherwise.
     """
     import os
+
+    from rclpy.signals import SignalHandlerOptions
     executor_kind = executor_kind or os.environ.get('VSC_EXECUTOR', 'events')
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down under a running
+    # callback (a publish then fails with "publisher's context is invalid"); this one lets
+    # the node end between two callbacks (the plant at its next step).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
     try:
         node = node_class()
         executor = make_executor(kind=executor_kind)
         executor.add_node(node)
-        spin_until_done(executor, getattr(node, 'done', None))
+        with StopOnSignals(on_signal=getattr(node, 'request_stop', None)) as stop:
+            spin_until_done(executor, getattr(node, 'done', None), should_stop=stop)
     except ParameterError as err:
         print(f'[{node_class.__name__}] {err}', file=sys.stderr)
         status = 2
