@@ -5,9 +5,9 @@ through PlantSim.advance, driver and speed keeper included, with the MF94 tyres,
 relaxation and the roll/compliance steer terms, for both longitudinal models ('linear': paper
 eq. 6, saturated; 'combined': MF94 combined slip, Tyre.combined_fused), and reports
 microseconds per step, best of several repeats (the machine is shared and noisy: compare only
-figures from one run). Note that the sedan preset's roll steer and compliance steer
-coefficients are 0, so those terms are evaluated with zero gains (the compliance steer's
-pure-slip Fy is then skipped in the combined model).
+figures from one run). The sedan preset's roll steer and compliance steer coefficients are
+0, so those terms are evaluated with zero gains (the compliance steer's pure-slip Fy is then
+skipped in the combined model); the third figure switches them on (STEER_TERMS).
 The ratio to the same model written with numpy arrays: bench/plant_numpy.py.
 Usage: .venv/bin/python bench/plant_step.py [--steps N] [--repeats N]
 """
@@ -23,10 +23,20 @@ from vsc_plant.sim import PlantSim, SimConfig
 from vsc_plant.vehicle import load_preset
 
 
-def measure(model: str, steps: int, repeats: int) -> float:
+#: Roll steer and compliance steer are 0 in the shipped presets (no published values for the
+#: cars, see the vehicle YAML files); these gains of the usual size (0.1 deg/kN, 0.1 rad/rad)
+#: switch their terms on for the "all features on" figure. Timing only: not a vehicle.
+STEER_TERMS = dict(compliance_steer_front=1.8e-6, compliance_steer_rear=-0.9e-6,
+                   roll_steer_front=-0.1, roll_steer_rear=0.06)
+
+
+def measure(model: str, steps: int, repeats: int, steer_terms: bool = False) -> float:
+    """Best-of-``repeats`` us per RK4 step of the paper scenario; ``steer_terms`` switches
+    roll and compliance steer on (:data:`STEER_TERMS`)."""
     best = math.inf
+    car = load_preset('sedan', **(STEER_TERMS if steer_terms else {}))
     for _ in range(repeats):
-        sim = PlantSim(load_preset('sedan'), SimConfig(longitudinal_model=model),
+        sim = PlantSim(car, SimConfig(longitudinal_model=model),
                        SteerInput(maneuver='step', amplitude=math.radians(80.0), start_time=0.0),
                        {'mode': 'hold', 'target_kmh': 80.0})
         sim.set_brake((300.0, 0.0, 150.0, 0.0))
@@ -42,8 +52,9 @@ def main() -> None:
     ap.add_argument('--repeats', type=int, default=5)
     args = ap.parse_args()
     result = {m: measure(m, args.steps, args.repeats) for m in ('linear', 'combined')}
+    result['combined+steer_terms'] = measure('combined', args.steps, args.repeats, True)
     for m, us in result.items():
-        print(f'plant RK4 step ({m:8s} longitudinal tyre model): {us:6.1f} us/step '
+        print(f'plant RK4 step ({m:20s}): {us:6.1f} us/step '
               f'({1e3 / us:5.1f}x real time at dt = 1 ms)')
     print(json.dumps({'plant_step_us': result}))
 

@@ -116,6 +116,9 @@ def main() -> int:
         us_c = measure('combined', 3000, 5)
         row('1. plant RK4 step, 1 ms, linear Fx (paper model)', '<= 40', us, 'us', us <= 40.0)
         row('1. plant RK4 step, 1 ms, MF94 combined slip', '<= 40', us_c, 'us', us_c <= 40.0)
+        us_all = measure('combined', 3000, 5, steer_terms=True)
+        row('1. plant RK4 step, combined slip, roll and compliance steer on', '<= 40', us_all,
+            'us', us_all <= 40.0, 'the presets have zero gains; bench/plant_step.STEER_TERMS')
         from plant_numpy import compare
         numpy_ratio = compare(model='combined', steps=int(2000 * scale) or 200, repeats=5)
         row('1. same model with small numpy arrays / pure Python', 'info',
