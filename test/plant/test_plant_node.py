@@ -17,10 +17,15 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from vsc_plant import interface as itf
-from vsc_plant.node import PlantNode, stamp_ns
+from vsc_plant.node import PlantNode
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.ros_common import STREAM_QOS, make_executor
 from vsc_plant.vehicle import G
+
+
+def stamp_ns(stamp) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 pytestmark = pytest.mark.ros
 

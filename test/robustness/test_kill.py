@@ -59,6 +59,26 @@ def _gaps(stamps: list[float], longer_than: float) -> list[tuple[float, float]]:
     return [(a, b) for a, b in zip(stamps, stamps[1:]) if b - a > longer_than]
 
 
+def _wait_states(lines: Lines, n: float) -> None:
+    """Until vsc_run's progress line counts ``n`` recorded states."""
+    i = lines.wait('states recorded')
+    while int(lines.lines[i].split()[0]) < n:
+        i = lines.wait('states recorded', after=i)
+
+
+def _stop(proc: subprocess.Popen, restarted: list[subprocess.Popen]) -> None:
+    """End vsc_run (if still running) and the nodes restarted by hand."""
+    if proc.poll() is None:
+        proc.kill()
+    for p in restarted:
+        p.send_signal(signal.SIGINT)
+    for p in restarted:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
 def _wrenches(progress: str) -> int:
     """The wrench count of a vsc_run progress line."""
     return int(progress.split(' wrenches')[0].split()[-1])
@@ -97,10 +117,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
         for name in ('controller', 'allocator', 'plant'):
             line = lines.lines[lines.wait(f'started {name} (pid')]
             pids[name] = int(line.split('(pid ')[1].rstrip(')'))
-        # the loop runs: vsc_run's progress line counts recorded states (1.5 s of them)
-        i = lines.wait('states recorded')
-        while int(lines.lines[i].split()[0]) < 1.5 / PERIOD:
-            i = lines.wait('states recorded', after=i)
+        _wait_states(lines, 1.5 / PERIOD)        # the loop runs
         restarted.append(_kill_and_restart('controller', lines, pids['controller'], ros_env,
                                            away=AWAY, back='[allocator]: wrench stream resumed'))
         time.sleep(1.0)
@@ -108,15 +125,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
                                            away=AWAY, back='[plant]: brake torque resumed'))
         out, _ = proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        for p in restarted:
-            p.send_signal(signal.SIGINT)
-        for p in restarted:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop(proc, restarted)
     log = out + '\n'.join(lines.lines)
     assert proc.returncode == 1, log            # completed, but with nodes that died
     assert 'run completed' in out and 'bag closed' in out
@@ -171,9 +180,7 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
     restarted: list[subprocess.Popen] = []
     try:
         pid = int(lines.lines[lines.wait('started controller (pid')].split('(pid ')[1].rstrip(')'))
-        i = lines.wait('states recorded')
-        while int(lines.lines[i].split()[0]) < 1.0 / PERIOD:
-            i = lines.wait('states recorded', after=i)
+        _wait_states(lines, 1.0 / PERIOD)
         restarted.append(_kill_and_restart('controller', lines, pid, ros_env, away=AWAY,
                                            back='[allocator]: wrench stream resumed'))
         # run on until the recorder has a second of the restarted controller's wrenches
@@ -184,15 +191,7 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        for p in restarted:
-            p.send_signal(signal.SIGINT)
-        for p in restarted:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop(proc, restarted)
     log = out + '\n'.join(lines.lines)
     assert 'bag closed' in out, log
     msgs = read_with_mcap(bag)

@@ -69,10 +69,9 @@ class BrakeChain:
     def retune(self, allocation: AllocationParams, slip: SlipParams) -> None:
         """New allocation and slip-limiter parameters at run time (between two samples); the
         actuator state, the wheel-speed history and the applied torques are kept."""
-        SlipLimiter.check(slip, self.dt)          # refuse before changing anything
+        self.limiter.retune(slip)                 # checks first: refused, nothing has changed
         self.allocator = make_allocator(allocation)
         self.params = allocation
-        self.limiter.retune(slip)
 
     def reset(self) -> None:
         """Zero torque on every wheel and no history (after a watchdog timeout)."""

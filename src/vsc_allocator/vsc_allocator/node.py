@@ -84,8 +84,9 @@ from sensor_msgs.msg import JointState
 
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
-from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
-                                  declare_vehicle, main_for)
+from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
+                                  by_prefix, declare, declare_vehicle, declare_writable,
+                                  main_for)
 
 from vsc_allocator.actuator import ACTUATOR_SPECS, ActuatorParams
 from vsc_allocator.allocation import ALLOCATION_SPECS, AllocationParams, AllocatorCar
@@ -153,31 +154,24 @@ class AllocatorNode(Node):
         act = ActuatorParams.from_mapping(declare(self, ACTUATOR_SPECS, 'actuator.'))
         self.dt: float = declare(self, NODE_SPECS[:1])['control_period']
         # allocator.*, slip.* and watchdog_timeout may change at run time
-        live: dict[str, ParamSpec] = {}
-        values: dict[str, Any] = {}
-        for prefix, specs in (('allocator.', ALLOCATION_SPECS), ('slip.', SLIP_SPECS),
-                              ('', NODE_SPECS[1:])):
-            got = declare(self, specs, prefix, read_only=False)
-            for spec in specs:
-                live[prefix + spec.name] = spec
-                values[prefix + spec.name] = got[spec.name]
+        live, values = declare_writable(self, (('allocator.', ALLOCATION_SPECS, None),
+                                               ('slip.', SLIP_SPECS, None),
+                                               ('', NODE_SPECS[1:], None)))
         alloc, slip = self._check_live(values)
         self.params = alloc
         self.chain = BrakeChain(AllocatorCar.from_vehicle(vehicle), vehicle.wheel_inertia,
                                 alloc, slip, act, self.dt)
-        self.timeout_ns = int(round(values['watchdog_timeout'] * 1e9))
+        # the wrench stream, supervised on the node clock
+        self._watch = Watchdog(int(round(values['watchdog_timeout'] * 1e9)))
         self.rejected = {'wrench': 0, 'joint_states': 0, 'odom': 0}
         self.answered = 0
         self.unmatched = 0          # wrenches answered with a state of another stamp
-        self.watchdog_trips = 0
         self._odom: deque[tuple[int, float, float, float]] = deque(maxlen=_BUFFER)
         self._joints: deque[tuple[int, tuple[float, float], tuple[float, ...]]] = deque(
             maxlen=_BUFFER)
         self._layouts: dict[tuple[str, ...], Any] = {}   # joint-name lists seen -> indices
         self._request = (0.0, 0.0)  # last good (Ur, Uv)
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
-        self._last_wrench_ns: int | None = None
-        self._timed_out = False
         self._zero_answered_ns = -1     # the last state answered with zero while tripped
 
         self._pub_torque = self.create_publisher(JointState, interface.BRAKE_TORQUE, STREAM_QOS)
@@ -214,15 +208,12 @@ class AllocatorNode(Node):
     # ---- parameters -----------------------------------------------------------------------
     def _check_live(self, values: dict[str, Any]) -> tuple[AllocationParams, SlipParams]:
         """The writable parameters (full names) checked together; raises ParameterError."""
-        def group(prefix: str) -> dict[str, Any]:
-            return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
-
         if values['watchdog_timeout'] <= self.dt:
             raise ParameterError(
                 f"parameter 'watchdog_timeout': {values['watchdog_timeout']} s must exceed "
                 f"control_period ({self.dt} s), or every gap between wrenches trips it")
-        alloc = AllocationParams.from_mapping(group('allocator.'))
-        slip = SlipParams.from_mapping(group('slip.'))
+        alloc = AllocationParams.from_mapping(by_prefix(values, 'allocator.'))
+        slip = SlipParams.from_mapping(by_prefix(values, 'slip.'))
         SlipLimiter.check(slip, self.dt)
         return alloc, slip
 
@@ -234,11 +225,16 @@ class AllocatorNode(Node):
         def apply() -> None:
             self.chain.retune(alloc, slip)
             self.params = alloc
-            if round(timeout * 1e9) != self.timeout_ns:
-                self.timeout_ns = int(round(timeout * 1e9))
+            if round(timeout * 1e9) != self._watch.timeout_ns:
+                self._watch.timeout_ns = int(round(timeout * 1e9))
                 self.destroy_timer(self._timer)
                 self._timer = self.create_timer(0.5 * timeout, self._on_watchdog)
         return apply
+
+    @property
+    def watchdog_trips(self) -> int:
+        """Outages of the wrench stream longer than ``watchdog_timeout``."""
+        return self._watch.trips
 
     @property
     def has_state(self) -> bool:
@@ -266,11 +262,12 @@ class AllocatorNode(Node):
         except wire.WireError as err:
             self._reject('joint_states', f'malformed: {err}')
             return
-        layout = self._layouts.get(tuple(names))
+        key = tuple(names)
+        layout = self._layouts.get(key)
         if layout is None:                  # a name list not seen before: check it once
             if len(self._layouts) > 16:
                 self._layouts.clear()
-            layout = self._layouts[tuple(names)] = _joint_layout(names)
+            layout = self._layouts[key] = _joint_layout(names)
         reason = None
         if isinstance(layout, str):
             reason = layout
@@ -300,7 +297,7 @@ class AllocatorNode(Node):
         wait ``lockstep_timeout`` for every step. Each state (odometry and joint state of one
         stamp) is answered once; the first wrench ends this (``wrench stream resumed``).
         """
-        if not self._timed_out or self._pending is not None or not self._odom \
+        if not self._watch.tripped or self._pending is not None or not self._odom \
                 or not self._joints:
             return
         ns = self._odom[-1][0]
@@ -322,10 +319,7 @@ class AllocatorNode(Node):
                                    f"'{interface.BASE_FRAME}'; answering with the last good request")
         elif _finite(ur, uv):
             self._request = (ur, uv)
-            now_ns = self.get_clock().now().nanoseconds
-            self._last_wrench_ns = now_ns if now_ns > 0 else None  # None: no clock yet
-            if self._timed_out:
-                self._timed_out = False
+            if self._watch.feed(self.get_clock().now().nanoseconds):
                 self.get_logger().info('wrench stream resumed')
         else:
             self._reject('wrench', 'non-finite Ur or Uv; answering with the last good request')
@@ -404,21 +398,11 @@ class AllocatorNode(Node):
     def _on_watchdog(self) -> None:
         if self._pending is not None:       # its state never came: answer with the newest
             self._answer(*self._pending, exact=False)
-        now = self.get_clock().now()
-        now_ns = now.nanoseconds
-        if now_ns == 0:
-            return  # no /clock yet
-        if self._last_wrench_ns is None or now_ns < self._last_wrench_ns:
-            # Start supervising at the first clock tick (or after sim time went back).
-            self._last_wrench_ns = now_ns
+        now_ns = self.get_clock().now().nanoseconds
+        if not self._watch.expired(now_ns):
             return
-        if now_ns - self._last_wrench_ns <= self.timeout_ns:
-            return
-        if not self._timed_out:
-            self._timed_out = True
-            self.watchdog_trips += 1
         self.get_logger().warning(
-            f'no wrench for {(now_ns - self._last_wrench_ns) * 1e-9:.3f} s: zero brake torque',
+            f'no wrench for {self._watch.silence_s(now_ns):.3f} s: zero brake torque',
             throttle_duration_sec=5.0)
         self.chain.reset()
         self._request = (0.0, 0.0)

@@ -102,15 +102,18 @@ class Controller(ABC):
     def reset(self) -> None:
         """Return to the initial state (estimates, integrators, memories)."""
 
-    #: whether :meth:`retune` is implemented (the node refuses run-time changes otherwise)
-    retunable: bool = False
+    @property
+    def retunable(self) -> bool:
+        """Whether the kind implements :meth:`retune` (else the node refuses run-time changes)."""
+        return type(self).retune is not Controller.retune
 
     def retune(self, new: 'Controller') -> None:
         """Take the parameters of ``new`` and keep this controller's state.
 
         ``new`` is a controller of the same kind, built by :func:`make_controller` from the
         changed values (so already validated); estimates and integrators stay as they are.
-        Called by the node between two updates. Kinds that set ``retunable`` implement it.
+        Called by the node between two updates. A kind that takes run-time changes overrides
+        it.
         """
         raise NotImplementedError(f'controller {self.kind!r} does not take run-time changes')
 
@@ -181,8 +184,6 @@ class PassiveController(Controller):
 
     def reset(self) -> None:
         pass
-
-    retunable = True
 
     def retune(self, new: Controller) -> None:
         assert isinstance(new, PassiveController)

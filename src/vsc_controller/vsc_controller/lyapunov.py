@@ -230,8 +230,6 @@ class LyapunovController(Controller):
         self.cr_hat = self.params.cr0
         self._have_prev = False
 
-    retunable = True
-
     def retune(self, new: Controller) -> None:
         """New gains, bounds and reference; the estimates are kept (``cf0``/``cr0`` act at the
         next :meth:`reset`), projected into the new bounds when projection is on."""

@@ -77,8 +77,9 @@ from sensor_msgs.msg import Imu, JointState
 
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
-from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, declare,
-                                  declare_vehicle, main_for)
+from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
+                                  by_prefix, declare, declare_vehicle, declare_writable,
+                                  main_for)
 
 from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
                                  ControllerOutput, make_controller, registered)
@@ -162,21 +163,14 @@ class ControllerNode(Node):
                   ('lyapunov.', [s for s in LYAPUNOV_SPECS if s.name != 'min_speed'],
                    preset_values(self.preset)),
                   ('pi.', [s for s in PI_SPECS if s.name != 'min_speed'], None))
-        live: dict[str, ParamSpec] = {}
-        values: dict[str, Any] = {}
-        for prefix, specs, defaults in groups:
-            got = declare(self, specs, prefix=prefix, defaults=defaults, read_only=False)
-            for spec in specs:
-                live[prefix + spec.name] = spec
-                values[prefix + spec.name] = got[spec.name]
+        live, values = declare_writable(self, groups)
         self.model = DesignModel.from_vehicle(vehicle)
         self._ratio = vehicle.steering_ratio
         self.controller: Controller | None = None
-        self._watchdog = None
+        self._watch = Watchdog(0)                   # states answered, on the node clock
+        self._watch_timer = None
         self._configure(values)()
         self._prev_ns: int | None = None
-        self._last_answered_ns: int | None = None   # stamp of the last state answered
-        self._timed_out = False
         self._last = ControllerOutput.zero()
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
                        'bad_output': 0, 'timeout': 0}
@@ -211,16 +205,13 @@ class ControllerNode(Node):
         cross-check of the kind applies; at run time its parameters are then handed to the
         running controller (:meth:`Controller.retune`), which keeps its estimates.
         """
-        def group(prefix: str) -> dict[str, Any]:
-            return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
-
-        own = group('controller.')
+        own = by_prefix(values, 'controller.')
         params: dict[str, Any] = {}
         if self.kind in ('lyapunov', 'pi'):
-            params = dict(group(self.kind + '.'), min_speed=own['min_speed'])
+            params = dict(by_prefix(values, self.kind + '.'), min_speed=own['min_speed'])
         new = make_controller(self.kind, self.model, preset=self.preset,
-                              reference=ReferenceParams.from_mapping(group('reference.')),
-                              **params)
+                              reference=ReferenceParams.from_mapping(
+                                  by_prefix(values, 'reference.')), **params)
         if self.controller is not None and not self.controller.retunable:
             raise ParameterError(f'controller {self.kind!r} does not take run-time changes '
                                  '(it does not implement retune); restart the node')
@@ -231,31 +222,28 @@ class ControllerNode(Node):
             else:
                 self.controller.retune(new)
             self._mu = own['mu']
-            self._timeout_ns = int(round(own['state_timeout'] * 1e9))
-            if self._watchdog is not None:
-                self.destroy_timer(self._watchdog)
+            self._watch.timeout_ns = int(round(own['state_timeout'] * 1e9))
+            if self._watch_timer is not None:
+                self.destroy_timer(self._watch_timer)
             # on the node clock (sim time by default), like the allocator's watchdog
-            self._watchdog = self.create_timer(0.5 * own['state_timeout'], self._on_watchdog)
+            self._watch_timer = self.create_timer(0.5 * own['state_timeout'], self._on_watchdog)
         return apply
+
+    @property
+    def _timeout_ns(self) -> int:
+        """``controller.state_timeout`` [ns]: staleness, gaps and the watchdog."""
+        return self._watch.timeout_ns
 
     def _on_watchdog(self) -> None:
         """No state answered for ``controller.state_timeout``: zero output, at every check."""
-        now = self.get_clock().now()
-        now_ns = now.nanoseconds
-        if now_ns == 0:
-            return                                  # no /clock yet
-        last = self._last_answered_ns
-        if last is None or now_ns < last:
-            self._last_answered_ns = now_ns         # supervise from the first tick (or a reset)
+        now_ns = self.get_clock().now().nanoseconds
+        if not self._watch.expired(now_ns):
             return
-        if now_ns - last <= self._timeout_ns:
-            return
-        if not self._timed_out:
-            self._timed_out = True
-            self.counts['timeout'] += 1
+        self.counts['timeout'] = self._watch.trips
         self.get_logger().warning(
-            f'no complete state for {(now_ns - last) * 1e-9:.3f} s (controller.state_timeout '
-            f'{self._timeout_ns * 1e-9:g} s): zero output', throttle_duration_sec=5.0)
+            f'no complete state for {self._watch.silence_s(now_ns):.3f} s '
+            f'(controller.state_timeout {self._timeout_ns * 1e-9:g} s): zero output',
+            throttle_duration_sec=5.0)
         self._prev_ns = None                        # restart the integrations afterwards
         last_out = self._last
         self._publish(divmod(now_ns, 1_000_000_000),
@@ -300,9 +288,7 @@ class ControllerNode(Node):
     def _step(self, key: int, odom: tuple, imu: tuple, js: tuple) -> None:
         stamp = odom[0]
         self.counts['steps'] += 1
-        self._last_answered_ns = key
-        if self._timed_out:
-            self._timed_out = False
+        if self._watch.feed(key):
             self.get_logger().info(f'states resumed at {key * 1e-9:.3f} s')
         frames = (odom[1], odom[2], imu[1])
         if frames != (interface.ODOM_FRAME, interface.BASE_FRAME, interface.BASE_FRAME):

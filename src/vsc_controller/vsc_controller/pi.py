@@ -88,8 +88,6 @@ class PIController(Controller):
     def reset(self) -> None:
         self.integral = 0.0
 
-    retunable = True
-
     def retune(self, new: Controller) -> None:
         """New gains and reference; the integral is kept (a bumpless change of Kp only)."""
         assert isinstance(new, PIController)

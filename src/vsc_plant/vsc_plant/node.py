@@ -47,7 +47,6 @@ import math
 import time
 from collections import deque
 
-from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -88,11 +87,6 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
 
 WATCH_PERIOD = 0.002     # s (wall): lockstep start-up, timeout and free-running tick
 FREE_RUN_BURST = 5       # control periods per tick when no brake publisher is matched
-
-
-def stamp_ns(msg: Time) -> int:
-    """Nanoseconds of a builtin_interfaces/Time."""
-    return msg.sec * 1_000_000_000 + msg.nanosec
 
 
 class PlantNode(Node):
@@ -224,26 +218,23 @@ class PlantNode(Node):
         or a non-finite value. Negative torques are applied as zero (a brake cannot push)
         and logged.
         """
-        if len(effort) == 4 and names == self._wheel_names:     # the usual message: in order
-            torques = effort
-            if math.isfinite(torques[0] + torques[1] + torques[2] + torques[3]):
-                if min(torques) < 0.0:
-                    self.get_logger().warning('negative brake torque applied as zero',
-                                              throttle_duration_sec=1.0)
-                return torques  # type: ignore[return-value]
-        reason = None
-        if len(names) != len(effort):
-            reason = f'{len(names)} names but {len(effort)} efforts'
-        elif set(names) - set(itf.WHEELS):
-            reason = f'unknown wheel name(s) {sorted(set(names) - set(itf.WHEELS))}'
-        elif len(set(names)) != len(itf.WHEELS):
-            reason = f'missing wheel(s) {sorted(set(itf.WHEELS) - set(names))}'
-        elif not all(math.isfinite(e) for e in effort):
-            reason = 'non-finite effort'
-        if reason is not None:
-            return self._refuse_brake(reason)
-        by_name = dict(zip(names, effort))
-        torques = tuple(by_name[w] for w in itf.WHEELS)
+        if len(effort) == 4 and names == self._wheel_names \
+                and math.isfinite(effort[0] + effort[1] + effort[2] + effort[3]):
+            torques = effort                # the usual message: the wheels in order, finite
+        else:
+            reason = None
+            if len(names) != len(effort):
+                reason = f'{len(names)} names but {len(effort)} efforts'
+            elif set(names) - set(itf.WHEELS):
+                reason = f'unknown wheel name(s) {sorted(set(names) - set(itf.WHEELS))}'
+            elif len(set(names)) != len(itf.WHEELS):
+                reason = f'missing wheel(s) {sorted(set(itf.WHEELS) - set(names))}'
+            elif not all(math.isfinite(e) for e in effort):
+                reason = 'non-finite effort'
+            if reason is not None:
+                return self._refuse_brake(reason)
+            by_name = dict(zip(names, effort))
+            torques = tuple(by_name[w] for w in itf.WHEELS)
         if min(torques) < 0.0:
             self.get_logger().warning('negative brake torque applied as zero',
                                       throttle_duration_sec=1.0)
@@ -308,13 +299,12 @@ class PlantNode(Node):
         self._publish_and_wait()
 
     def _publish_and_wait(self) -> None:
-        sent = time.monotonic()
+        self._sent_wall = time.monotonic()         # the loop latency counts from here
         self.publish_state()
         self._awaiting = round(self.sim.t * 1e9)
-        self._sent_wall = time.monotonic()
         if len(self._sent) >= 64:                  # answers that never came: forget the oldest
             del self._sent[next(iter(self._sent))]
-        self._sent[self._awaiting] = sent
+        self._sent[self._awaiting] = self._sent_wall
 
     def start(self) -> None:
         """Begin stepping (for ``autostart: false``); the start-up wait still applies."""

@@ -131,10 +131,6 @@ class RuntimeParameters:
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._on_post_set)
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(self._specs)
-
     def values(self) -> dict[str, Any]:
         """The current values of the writable parameters, by full name."""
         return {name: _as_kind(spec, self._node.get_parameter(name).value)
@@ -176,6 +172,68 @@ class RuntimeParameters:
         self.applied += 1
         changed = ', '.join(f'{k} = {v!r}' for k, v in new.items())
         self._node.get_logger().info(f'parameters changed at run time: {changed}')
+
+
+def declare_writable(node: Node, groups: Iterable[tuple[str, Sequence[ParamSpec],
+                                                       dict[str, Any] | None]]
+                     ) -> tuple[dict[str, ParamSpec], dict[str, Any]]:
+    """Declare run-time writable parameters: ``groups`` of (prefix, specs, defaults).
+
+    Returns the specs and the checked values, both by full name: what
+    :class:`RuntimeParameters` and the node's ``prepare`` take.
+    """
+    specs_by_name: dict[str, ParamSpec] = {}
+    values: dict[str, Any] = {}
+    for prefix, specs, defaults in groups:
+        got = declare(node, specs, prefix=prefix, defaults=defaults, read_only=False)
+        for spec in specs:
+            specs_by_name[prefix + spec.name] = spec
+            values[prefix + spec.name] = got[spec.name]
+    return specs_by_name, values
+
+
+def by_prefix(values: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """The entries of ``values`` whose name starts with ``prefix``, by the rest of the name."""
+    return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
+
+
+class Watchdog:
+    """Supervision of a stream on a clock in integer nanoseconds (a node clock: sim time).
+
+    :meth:`feed` records the time of the last good item; :meth:`expired` is true while none
+    came for longer than ``timeout_ns``. Supervision starts at the first tick of a running
+    clock (``now_ns > 0``) and starts again when the clock goes back (a new run). One trip is
+    counted per outage (:attr:`trips`); :attr:`tripped` holds until the next :meth:`feed`.
+    """
+
+    def __init__(self, timeout_ns: int) -> None:
+        self.timeout_ns = timeout_ns
+        self.last_ns: int | None = None
+        self.tripped = False
+        self.trips = 0
+
+    def feed(self, ns: int) -> bool:
+        """A good item at ``ns`` (<= 0: no clock yet). True when it ends an outage."""
+        self.last_ns = ns if ns > 0 else None
+        resumed, self.tripped = self.tripped, False
+        return resumed
+
+    def expired(self, now_ns: int) -> bool:
+        if now_ns <= 0:
+            return False
+        if self.last_ns is None or now_ns < self.last_ns:
+            self.last_ns = now_ns
+            return False
+        if now_ns - self.last_ns <= self.timeout_ns:
+            return False
+        if not self.tripped:
+            self.tripped = True
+            self.trips += 1
+        return True
+
+    def silence_s(self, now_ns: int) -> float:
+        """Seconds since the last good item (or since supervision started)."""
+        return (now_ns - (self.last_ns or now_ns)) * 1e-9
 
 
 def make_executor(context: rclpy.context.Context | None = None,

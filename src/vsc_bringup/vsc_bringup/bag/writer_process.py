@@ -171,8 +171,7 @@ class BagWriterProcess:
                 self._on_flush(item[1])
             return None
         if item[0] == 'error' and item[1] == 'BagWriteError' and self._failure is None:
-            self._failure = item[2]
-            return item
+            self._failure = item[2]         # a write failed: every later call raises
         return item
 
     def _drain(self) -> None:
