@@ -12,8 +12,9 @@ A keep-last publisher overwrites what a lagging subscriber has not fetched, even
 reliable; ``--depth 0`` (keep all) makes it wait instead, which ``--rate 0`` needs to be
 lossless.
 Before the first message it waits, at most ``--wait`` seconds, until every published topic
-has a subscriber (a message published before the match is lost: volatile durability), and
-then starts anyway, naming the topics nobody listens to. A topic whose recorded
+has a subscriber (a message published before the match is lost: volatile durability), then
+0.25 s more for the subscribers' side of the match, and otherwise starts anyway, naming the
+topics nobody listens to. A topic whose recorded
 ``topic_type_hash`` differs from the local type's hash is played with a warning (the bytes
 may not mean what the local type says). Exit status 0 at the end (and after SIGINT with
 ``--loop``), 1 when stopped early, 2 for a bad bag or argument.
@@ -905,15 +906,28 @@ class PlayStats:
         return '\n'.join(lines)
 
 
+#: Wait after the publishers see their subscribers. The writer can match a reader before the
+#: reader has matched the writer, and a volatile reader loses what arrives in between. That
+#: is the likely cause (not proven) of a loss seen once in a full test run: a 1,500-message
+#: burst at ``--rate 0`` never reached the subscriber. A bounded grace, not a handshake.
+MATCH_SETTLE_S = 0.25
+
+
 def _wait_for_subscribers(publishers: Mapping[str, Any], wait_s: float,
                           running: Callable[[], bool]) -> list[str]:
-    """Wait (bounded) until every publisher has a subscriber; the topics still without."""
+    """Wait (bounded) until every publisher has a subscriber, then :data:`MATCH_SETTLE_S`
+    more; the topics still without one."""
     deadline = time.monotonic() + max(wait_s, 0.0)
     while True:
         missing = [t for t, p in publishers.items() if p.get_subscription_count() == 0]
         if not missing or time.monotonic() >= deadline or not running():
-            return missing
+            break
         time.sleep(0.01)
+    if len(missing) < len(publishers):
+        settle = time.monotonic() + MATCH_SETTLE_S
+        while running() and time.monotonic() < settle:
+            time.sleep(0.01)
+    return missing
 
 
 def play(schedule: BagSchedule, context: Any, *, rate: float = 1.0, loop: bool = False,
