@@ -25,7 +25,8 @@ pytestmark = pytest.mark.ros
 PERIOD = 0.01
 DURATION = 20.0
 WATCHDOG = 0.05        # allocator watchdog_timeout and plant brake_timeout (defaults)
-AWAY = 1.0             # s (wall, = sim in realtime) between a kill and the restart
+AWAY = 1.0             # s (wall) between a kill and the restart
+MIN_AWAY = 0.5 * AWAY  # s (sim) that such an outage lasts at least (see the real-time test)
 
 
 class Lines:
@@ -139,30 +140,35 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
         assert len(stamps) == round(DURATION / PERIOD) + 1, topic
         assert not _gaps(stamps, 1.5 * PERIOD), topic
 
-    # The controller's outage: one gap in the recorded wrench stream, at least as long as
-    # the controller was away (a restarted node's first messages reach the bag only once the
-    # recorder has discovered it, so the gap may be longer), and the stream back to the end.
+    # Outages are measured in simulation time, which in real-time mode runs no faster than the
+    # wall clock and, on a loaded machine, slower (0.86 s of it passed in one CI-like run
+    # while the controller was away for more than AWAY + its start-up of wall time): a node
+    # away for AWAY of wall time shows as at least MIN_AWAY of simulation time.
+    # The controller's outage: one gap in the recorded wrench stream, and the stream back.
     wrench = [_stamp(m) for _, m in msgs[itf.WRENCH]]
     assert wrench[0] < 0.1, log
     (w0, w1), = _gaps(wrench, 0.5)
-    assert w1 - w0 > AWAY and wrench[-1] > DURATION - 0.5
-    # The brakes while the controller was away: released after the allocator's watchdog, and
-    # still one answer per state (the tripped allocator answers every state with zero).
-    brakes = [(_stamp(m), list(m.effort)) for _, m in msgs[itf.BRAKE_TORQUE]]
-    away = [e for t, e in brakes if w0 + WATCHDOG + 2 * PERIOD < t < w0 + AWAY]
-    assert len(away) >= (AWAY - WATCHDOG - 2 * PERIOD) / PERIOD - 2
-    assert all(e == [0.0] * 4 for e in away)
-    # The allocator's outage: the only gap in the brake stream, and the stream back.
-    (b0, b1), = _gaps([t for t, _ in brakes], 0.5)
-    # (killed after the allocator saw the controller's wrenches again; the recorder may see
-    # the restarted controller later than that, so w1 can come after b0)
-    assert b0 > w0 + AWAY and b1 - b0 > AWAY and brakes[-1][0] > DURATION - 0.5
-    # Meanwhile (until the restart) the plant applied zero torque after its brake_timeout.
+    assert w1 - w0 > MIN_AWAY and wrench[-1] > DURATION - 0.5
+    # The brakes while the controller was away: from the allocator's watchdog on, every state
+    # answered (the tripped allocator answers each with zero) and released, until the
+    # restarted controller commands a brake again.
+    brakes = {_stamp(m): list(m.effort) for _, m in msgs[itf.BRAKE_TORQUE]}
+    states = [_stamp(m) for _, m in msgs[itf.ODOM]]
+    after_trip = [t for t in states if t > w0 + WATCHDOG + 2 * PERIOD]
+    zeros = next((i for i, t in enumerate(after_trip) if brakes.get(t) != [0.0] * 4),
+                 len(after_trip))
+    assert zeros >= MIN_AWAY / PERIOD, (f'{zeros} states answered with zero', log[-3000:])
+    back = after_trip[min(zeros, len(after_trip) - 1)]         # the controller acts again
+    # The allocator's outage, after that: the only gap in the brake stream, and the stream back.
+    (b0, b1), = _gaps(sorted(brakes), 0.5)
+    assert b0 > back and b1 - b0 > MIN_AWAY and max(brakes) > DURATION - 0.5
+    # Meanwhile the plant applied zero torque from its brake_timeout until the restart.
     names = list(msgs[itf.JOINT_STATES][0][1].name)
     wheels = [names.index(w) for w in itf.WHEELS]
     applied = [[m.effort[i] for i in wheels] for _, m in msgs[itf.JOINT_STATES]
-               if b0 + WATCHDOG + 2 * PERIOD < _stamp(m) < b0 + AWAY]
-    assert applied and all(a == [0.0] * 4 for a in applied)
+               if _stamp(m) > b0 + WATCHDOG + 2 * PERIOD]
+    released = next((i for i, a in enumerate(applied) if a != [0.0] * 4), len(applied))
+    assert released >= MIN_AWAY / PERIOD, f'{released} states with zero torque applied'
 
 
 def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_env):
