@@ -35,6 +35,7 @@ from vsc_plant.ros_common import STREAM_QOS, make_executor  # noqa: E402
 HERE = Path(__file__).resolve().parent
 ROUNDS = 20
 T0_NS = 5_000_000_000
+PRIME = -1          # index of the priming messages (stamped 1 ms before T0)
 
 
 def spin_until(executor, predicate, timeout_s: float, what: str) -> None:
@@ -238,14 +239,15 @@ def test_sigkill_leaves_a_file_recover_gets_every_flushed_message(ros_env, tmp_p
     assert read_run_parameters(tmp_path / 'fixed') == {'child': {'period_s': 0.002}}
 
 
-def _streamed_count(path: Path) -> int:
+def _streamed_count(path: Path, since_ns: int = 0) -> int:
+    """Messages with a log time of at least since_ns already in a file still being written."""
     if not path.exists():
         return 0
     count = 0
     with open(path, 'rb') as stream:
         try:
-            for _ in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                count += 1
+            for _s, _c, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                count += message.log_time >= since_ns
         except Exception:  # noqa: BLE001 - the file is still being written
             pass
     return count
@@ -271,13 +273,23 @@ def test_main_closes_the_bag_on_signal(ros_context, ros_env, tmp_path, signum):
             if time.monotonic() > deadline or child.poll() is not None:
                 pytest.fail('recorder never subscribed: ' + (tmp_path / 'child.err').read_text())
             time.sleep(0.05)
+        # The publisher can see the recorder matched before the recorder has matched the
+        # publisher, and a volatile reader drops what comes in between (eProsima/Fast-DDS#2641;
+        # once, in CI, a whole first batch). So prime, stamped before T0, until a message is
+        # in the file: from then on the link is matched both ways.
+        deadline = time.monotonic() + 60.0
+        while _streamed_count(bag / 'run_0.mcap') == 0:
+            if time.monotonic() > deadline:
+                pytest.fail('no priming message reached the file')
+            pub.publish(stamped('nav_msgs/msg/Odometry', PRIME)[0])
+            time.sleep(0.25)
         # Batches no larger than the QoS depth (10), each seen in the file (the child
         # flushes every 0.2 s) before the next: nothing can be overwritten in a history.
         for first in range(0, count, 10):
             for i in range(first, first + 10):
                 pub.publish(stamped('nav_msgs/msg/Odometry', i)[0])
             deadline = time.monotonic() + 60.0
-            while _streamed_count(bag / 'run_0.mcap') < first + 10:
+            while _streamed_count(bag / 'run_0.mcap', since_ns=T0_NS) < first + 10:
                 if time.monotonic() > deadline:
                     pytest.fail('messages never reached the file')
                 time.sleep(0.05)
@@ -293,7 +305,9 @@ def test_main_closes_the_bag_on_signal(ros_context, ros_env, tmp_path, signum):
     check_mcap(str(bag / 'run_0.mcap'))
     got = read_with_rosbags(bag)
     xs = [m.pose.pose.position.x for _, m in got[interface.ODOM]]
-    assert xs == [float(i) for i in range(count)]
+    primes = len(xs) - count
+    assert primes >= 1
+    assert xs == [float(PRIME)] * primes + [float(i) for i in range(count)]
     assert read_run_parameters(bag) == {'plant': {'mass': 1500.0}}
-    assert f'{interface.ODOM}: {count}' in (tmp_path / 'child.err').read_text()
+    assert f'{interface.ODOM}: {primes + count}' in (tmp_path / 'child.err').read_text()
     assert os.path.getsize(bag / 'run_0.mcap') > 0

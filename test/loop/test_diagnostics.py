@@ -29,7 +29,10 @@ def test_refused_brake_messages_are_counted_on_diagnostics(ros_context):
     ex.add_node(probe)
     try:
         deadline = time.monotonic() + 10
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        # Matched both ways: a reader that has not yet matched the writer drops the message
+        # (eProsima/Fast-DDS#2641).
+        while ((pub.get_subscription_count() == 0 or plant.sub_brake.get_publisher_count() == 0)
+               and time.monotonic() < deadline):
             ex.spin_once(timeout_sec=0.05)
         pub.publish(JointState(name=list(itf.WHEELS), effort=[math.nan, 0.0, 0.0, 0.0]))
 
