@@ -50,9 +50,40 @@ def test_step_ramp():
 
 def test_speed_keeper_never_brakes_and_coasts_after_the_start():
     k = SpeedKeeper(mode='coast', target=20.0, mass=1000.0, rolling_radius=0.3, coast_from=1.0)
-    assert sum(k.torques(0.0, 19.0, 0.001)) > 0.0
-    assert sum(k.torques(0.0, 25.0, 0.001)) == 0.0
-    assert sum(k.torques(1.0, 10.0, 0.001)) == 0.0
+    assert sum(k.torques(0.0, 19.0, 0.001, rolling(19.0, 0.3))) > 0.0
+    assert sum(k.torques(0.0, 25.0, 0.001, rolling(25.0, 0.3))) == 0.0
+    assert sum(k.torques(1.0, 10.0, 0.001, rolling(10.0, 0.3))) == 0.0
+
+
+def rolling(u: float, r: float) -> tuple[float, float, float, float]:
+    return (u / r,) * 4
+
+
+def test_speed_keeper_torque_is_limited_by_the_engine():
+    k = SpeedKeeper(mode='hold', target=30.0, mass=1200.0, rolling_radius=0.3,
+                    max_power=60e3, max_torque=2000.0)
+    # far below the target: the PI asks for m e / T r = 1200 * 30 / 0.5 * 0.3 = 21.6 kN m
+    assert sum(k.torques(0.0, 0.0, 0.001, (0.0,) * 4)) == pytest.approx(2000.0, rel=1e-12)
+    # at a driveline speed of 100 rad/s the power limit, 60 kW / 100 rad/s, is the lower one
+    assert sum(k.torques(0.0, 10.0, 0.001, (100.0,) * 4)) == pytest.approx(600.0, rel=1e-12)
+    # the driveline speed is the torque-weighted mean: front split 0.25, front wheels at rest
+    k = SpeedKeeper(mode='hold', target=30.0, mass=1200.0, rolling_radius=0.3, split_front=0.25,
+                    max_power=60e3, max_torque=2000.0)
+    tq = k.torques(0.0, 10.0, 0.001, (0.0, 0.0, 100.0, 200.0))
+    omega_in = 0.75 * 150.0
+    assert sum(tq) == pytest.approx(60e3 / omega_in, rel=1e-12)
+    power = sum(t * w for t, w in zip(tq, (0.0, 0.0, 100.0, 200.0)))
+    assert power == pytest.approx(60e3, rel=1e-12)    # the limit is the power the wheels take
+
+
+def test_speed_keeper_does_not_wind_up_while_limited():
+    k = SpeedKeeper(mode='hold', target=30.0, mass=1200.0, rolling_radius=0.3,
+                    max_power=60e3, max_torque=2000.0)
+    for _ in range(10_000):                         # 10 s held 10 m/s below the target
+        k.torques(0.0, 20.0, 0.001, rolling(20.0, 0.3))
+    assert k.integral == 0.0
+    # at the target the torque is the integral's share only: nothing left to unwind
+    assert sum(k.torques(0.0, 30.0, 0.001, rolling(30.0, 0.3))) == 0.0
 
 
 def test_bad_steer_parameters_refused():
@@ -60,3 +91,21 @@ def test_bad_steer_parameters_refused():
         SteerInput.from_params({'maneuver': 'zigzag'})
     with pytest.raises(ParameterError, match='steer.frequency'):
         SteerInput.from_params({'frequency': -1.0})
+
+
+def test_plant_with_the_speed_keeper_against_a_brake_stays_within_the_engine():
+    """The oversteer car on mu 0.6 with one rear wheel braked spins out; the keeper, holding
+    speed, may not put more power into the wheels than the engine has (before the limits it
+    spun them up to about 1,500 rad/s)."""
+    from vsc_plant.sim import PlantSim, SimConfig
+    from vsc_plant.vehicle import load_preset
+    sim = PlantSim(load_preset('oversteer'), SimConfig(mu=0.6, longitudinal_model='combined'),
+                   SteerInput(maneuver='none'), {'mode': 'hold', 'max_power_kw': 90.0})
+    sim.set_brake([0.0, 0.0, 800.0, 0.0])
+    worst = 0.0
+    for _ in range(3000):
+        spins = sim.wheel_speeds
+        sim.advance(1)
+        worst = max(worst, sum(t * w for t, w in zip(sim.drive, spins)))
+    assert sim.state[3] < 10.0                      # it did spin out (u fell from 22 m/s)
+    assert 0.0 < worst <= 90e3 * (1.0 + 1e-12)

@@ -228,7 +228,7 @@ def reference_advance(sim, n_steps):
     for _ in range(n_steps):
         t = sim.t
         delta = sim.road_wheel_angle(t)
-        sim.drive = sim.keeper.torques(t, x[U], dt)
+        sim.drive = sim.keeper.torques(t, x[U], dt, tuple(x[i] for i in OMEGA))
         x_new = reference_step(sim.model, x, dt, delta, sim.drive, sim.brake, sim.ax, sim.ay)
         sim.ax = (x_new[U] - x[U]) / dt - 0.5 * (x[R] * x[V] + x_new[R] * x_new[V])
         sim.ay = (x_new[V] - x[V]) / dt + 0.5 * (x[R] * x[U] + x_new[R] * x_new[U])

@@ -48,6 +48,10 @@ SPEED_SPECS: tuple[ParamSpec, ...] = (
     _P('time_constant', 0.5, 'closed-loop time constant of the speed keeper', 's', 0.01, 100.0),
     _P('drive_split_front', 0.5, 'share of the drive torque on the front axle (the paper assumes '
        'constant speed and names no driveline; 0.5 disturbs the yaw dynamics least)', '', 0.0, 1.0),
+    _P('max_power_kw', 90.0, 'drive power available at the wheels (the keeper\'s torque is cut to '
+       'it at the driveline speed)', 'kW', 1.0, 1000.0),
+    _P('max_torque', 2200.0, 'total drive torque available at the wheels (first gear)', 'N m',
+       1.0, 20000.0),
 )
 
 
@@ -134,13 +138,20 @@ class SteerInput:
 
 @dataclass
 class SpeedKeeper:
-    """Drive torque that holds a target speed: a PI on u with a force-level gain.
+    """Drive torque that holds a target speed: a PI on u with a force-level gain, and an engine.
 
     F = m (e / T + e_int / (4 T^2)) with e = u_target - u gives a critically damped speed loop
-    of time constant about T on a point mass; the total drive torque F r_e (never negative:
-    the keeper does not brake) is split front/rear by ``drive_split_front`` and equally left
-    and right (an open differential without its dynamics). In ``coast`` mode the torque is
-    zero once the manoeuvre has begun. The integral state is advanced once per plant step.
+    of time constant about T on a point mass. The total drive torque F r_e (never negative:
+    the keeper does not brake) is limited by what an engine can give: ``max_torque`` in total
+    and ``max_power`` at the driveline speed. It is split front/rear by ``split_front`` and
+    equally left and right (open differentials without their dynamics), so the driveline
+    speed is omega_in = s (w_fl + w_fr)/2 + (1 - s)(w_rl + w_rr)/2 and the power the wheels
+    take, sum T_i w_i, equals T_total omega_in: the power limit is exact at the wheels.
+    While the torque is limited the integral does not grow (conditional-integration
+    anti-windup). Without the limits a keeper fighting the brakes (or a car spinning, whose u
+    drops) asked for tens of kN m and spun free wheels up to 1,500 rad/s. In ``coast`` mode
+    the torque is zero once the manoeuvre has begun. The integral state is advanced once per
+    plant step.
     """
 
     mode: str
@@ -150,18 +161,38 @@ class SpeedKeeper:
     time_constant: float = 0.5
     split_front: float = 0.5
     coast_from: float = math.inf
+    max_power: float = 90e3       # W
+    max_torque: float = 2200.0    # N m
     integral: float = 0.0
 
-    def torques(self, t: float, u: float, dt: float) -> tuple[float, float, float, float]:
-        """Per-wheel drive torques (FL, FR, RL, RR) [N m] for this step; advances the PI."""
+    def torque_limit(self, wheel_spin: tuple[float, float, float, float]) -> float:
+        """Total drive torque the engine can give at these wheel spins [N m]."""
+        s = self.split_front
+        omega_in = (s * 0.5 * (wheel_spin[0] + wheel_spin[1])
+                    + (1.0 - s) * 0.5 * (wheel_spin[2] + wheel_spin[3]))
+        if omega_in * self.max_torque > self.max_power:
+            return self.max_power / omega_in
+        return self.max_torque
+
+    def torques(self, t: float, u: float, dt: float,
+                wheel_spin: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+        """Per-wheel drive torques (FL, FR, RL, RR) [N m] for this step; advances the PI.
+
+        ``wheel_spin``: the four wheel spin rates [rad/s], for the engine's power limit.
+        """
         if self.mode == 'coast' and t >= self.coast_from:
             return (0.0, 0.0, 0.0, 0.0)
         T = self.time_constant
         e = self.target - u
         # The integral never goes negative: it may not ask for braking (anti-windup).
-        self.integral = max(0.0, self.integral + e * dt)
-        force = max(0.0, self.mass * (e / T + self.integral / (4.0 * T * T)))
-        total = force * self.rolling_radius
+        integral = max(0.0, self.integral + e * dt)
+        total = max(0.0, self.mass * (e / T + integral / (4.0 * T * T))) * self.rolling_radius
+        limit = self.torque_limit(wheel_spin)
+        if total > limit:
+            total = limit
+            if e > 0.0:
+                integral = self.integral     # held while the engine cannot give more
+        self.integral = integral
         front = 0.5 * total * self.split_front
         rear = 0.5 * total * (1.0 - self.split_front)
         return (front, front, rear, rear)

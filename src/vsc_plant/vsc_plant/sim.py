@@ -65,7 +65,9 @@ class PlantSim:
                                   rolling_radius=vehicle.rolling_radius,
                                   time_constant=sp['time_constant'],
                                   split_front=sp['drive_split_front'],
-                                  coast_from=steer.start_time)
+                                  coast_from=steer.start_time,
+                                  max_power=sp['max_power_kw'] * 1e3,
+                                  max_torque=sp['max_torque'])
         self.brake_limits = ((vehicle.brake_torque_max_front,) * 2
                              + (vehicle.brake_torque_max_rear,) * 2)
         self.state = self.model.initial_state(target)
@@ -106,10 +108,11 @@ class PlantSim:
         dt = self.config.dt
         model = self.model
         x = self.state
+        w0, w1, w2, w3 = OMEGA
         for _ in range(n_steps):
             t = self.t
             delta = self.road_wheel_angle(t)
-            self.drive = self.keeper.torques(t, x[U], dt)
+            self.drive = self.keeper.torques(t, x[U], dt, (x[w0], x[w1], x[w2], x[w3]))
             x_new = model.step(x, dt, delta, self.drive, self.brake, self.ax, self.ay)
             # body accelerations over the step, held for the next step's load transfer
             self.ax = (x_new[U] - x[U]) / dt - 0.5 * (x[R] * x[V] + x_new[R] * x_new[V])

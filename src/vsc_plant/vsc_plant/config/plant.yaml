@@ -29,3 +29,9 @@
       target_kmh: 80.0
       time_constant: 0.5
       drive_split_front: 0.5
+      # [ASSUMED] no engine data in the stored material: the upper end of compact-car engines,
+      # high enough that the paper's constant-speed runs never reach it (at most 71 kW and
+      # 1.0 kN m in the paper step with each controller, 80 km/h); it keeps a keeper that fights the
+      # brakes physical (before it, one braked wheel let the keeper spin free wheels to 1,500 rad/s).
+      max_power_kw: 90.0        # kW at the wheels
+      max_torque: 2200.0        # N m at the wheels in total (first gear)
