@@ -251,7 +251,7 @@ def make_sim(model: str = 'combined', numpy: bool = False,
                    {'mode': 'hold', 'target_kmh': 80.0})
     sim.set_brake((300.0, 0.0, 150.0, 0.0))
     if numpy:
-        sim.model = NumpyModel(sim.model)
+        sim.model = sim.stepper = NumpyModel(sim.model)
         sim.state = np.array(sim.state)
     return sim
 

@@ -8,6 +8,8 @@ microseconds per step, best of several repeats (the machine is shared and noisy:
 figures from one run). The sedan preset's roll steer and compliance steer coefficients are
 0, so those terms are evaluated with zero gains (the compliance steer's pure-slip Fy is then
 skipped in the combined model); the third figure switches them on (STEER_TERMS).
+Each figure for both backends of the step: 'python' (the default, the reference) and 'numba'
+(vsc_plant.compiled, the same results bit for bit; compiled before the timing starts).
 The ratio to the same model written with numpy arrays: bench/plant_numpy.py.
 Usage: .venv/bin/python bench/plant_step.py [--steps N] [--repeats N]
 """
@@ -30,13 +32,14 @@ STEER_TERMS = dict(compliance_steer_front=1.8e-6, compliance_steer_rear=-0.9e-6,
                    roll_steer_front=-0.1, roll_steer_rear=0.06)
 
 
-def measure(model: str, steps: int, repeats: int, steer_terms: bool = False) -> float:
+def measure(model: str, steps: int, repeats: int, steer_terms: bool = False,
+            backend: str = 'python') -> float:
     """Best-of-``repeats`` us per RK4 step of the paper scenario; ``steer_terms`` switches
-    roll and compliance steer on (:data:`STEER_TERMS`)."""
+    roll and compliance steer on (:data:`STEER_TERMS`); ``backend`` as the plant's."""
     best = math.inf
     car = load_preset('sedan', **(STEER_TERMS if steer_terms else {}))
     for _ in range(repeats):
-        sim = PlantSim(car, SimConfig(longitudinal_model=model),
+        sim = PlantSim(car, SimConfig(longitudinal_model=model, backend=backend),
                        SteerInput(maneuver='step', amplitude=math.radians(80.0), start_time=0.0),
                        {'mode': 'hold', 'target_kmh': 80.0})
         sim.set_brake((300.0, 0.0, 150.0, 0.0))
@@ -51,10 +54,13 @@ def main() -> None:
     ap.add_argument('--steps', type=int, default=3000)
     ap.add_argument('--repeats', type=int, default=5)
     args = ap.parse_args()
-    result = {m: measure(m, args.steps, args.repeats) for m in ('linear', 'combined')}
-    result['combined+steer_terms'] = measure('combined', args.steps, args.repeats, True)
+    result = {}
+    for backend in ('python', 'numba'):
+        for m, steer in (('linear', False), ('combined', False), ('combined', True)):
+            name = f"{backend} {m}{'+steer_terms' if steer else ''}"
+            result[name] = measure(m, args.steps, args.repeats, steer, backend)
     for m, us in result.items():
-        print(f'plant RK4 step ({m:20s}): {us:6.1f} us/step '
+        print(f'plant RK4 step ({m:28s}): {us:6.1f} us/step '
               f'({1e3 / us:5.1f}x real time at dt = 1 ms)')
     print(json.dumps({'plant_step_us': result}))
 

@@ -119,6 +119,9 @@ def main() -> int:
         us_all = measure('combined', 3000, 5, steer_terms=True)
         row('1. plant RK4 step, combined slip, roll and compliance steer on', '<= 40', us_all,
             'us', us_all <= 40.0, 'the presets have zero gains; bench/plant_step.STEER_TERMS')
+        us_nb = measure('combined', 3000, 5, steer_terms=True, backend='numba')
+        row('1. the same, backend numba (opt-in; the same bits)', '<= 40', us_nb, 'us',
+            us_nb <= 40.0, 'vsc_plant.compiled; the default backend is python')
         from plant_numpy import compare
         numpy_ratio = compare(model='combined', steps=int(2000 * scale) or 200, repeats=5)
         row('1. same model with small numpy arrays / pure Python', 'info',
@@ -141,6 +144,10 @@ def main() -> int:
         res10, _ = loop(tmp, 'loop_100hz', 20.0 * scale, '--control-period', '0.01')
         rt10 = res10.sim_time / res10.wall_time
         row('2. lockstep loop, 10 ms control period, 1 process', '>= 10', rt10, 'x RT', rt10 >= 10)
+        res10n, _ = loop(tmp, 'loop_100hz_numba', 20.0 * scale, '--control-period', '0.01',
+                         '--backend', 'numba')
+        rt10n = res10n.sim_time / res10n.wall_time
+        row('2. the same, backend numba', 'info', rt10n, 'x RT', None)
 
         # 5. recorder
         lost = sum(1 for topic, n in res.counts.items()
@@ -180,7 +187,7 @@ def main() -> int:
                            stdout=subprocess.DEVNULL)
             minutes = (time.monotonic() - start) / 60.0
             row('6. FMVSS 126 series (2 cars x 3 controllers, all runs)', '< 5', minutes,
-                'min', minutes < 5.0)
+                'min', minutes < 5.0, 'as make demo runs it: backend numba')
 
         # 7. memory of a long lockstep run
         if args.memory_seconds > 0:

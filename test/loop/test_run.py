@@ -115,6 +115,15 @@ def test_processes_give_the_same_result(paper_run, tmp_path, domain_id):
     assert 'allocator.method' in stored['allocator']
 
 
+def test_the_compiled_plant_step_gives_the_same_run(paper_run, tmp_path, domain_id):
+    pytest.importorskip('numba')
+    _, bag = paper_run
+    result, bag2 = run(tmp_path, 'numba', domain_id, '--backend', 'numba')
+    assert result.ok, result.summary()
+    assert plant_states(bag2) == plant_states(bag)      # bit-identical to the Python step
+    assert read_run_parameters(bag2)['plant']['backend'] == 'numba'
+
+
 def test_a_used_bag_folder_is_refused_before_the_run(tmp_path, domain_id, capsys):
     from vsc_bringup.run import main
     used = tmp_path / 'used'

@@ -68,6 +68,10 @@ def swd_jobs(vehicle: str, amplitudes: Sequence[float], controllers: Sequence[st
     return jobs
 
 
+def _on_backend(jobs: Sequence[Job], backend: str) -> list[Job]:
+    return [Job(j.name, [*j.argv, '--backend', backend], j.meta) for j in jobs]
+
+
 def _load_one(bag: Path):
     from vsc_bringup.signals import FMVSS_TOPICS, load_run
     return load_run(bag, topics=FMVSS_TOPICS)
@@ -100,8 +104,14 @@ def _progress(result: JobResult, done: int, total: int) -> None:
 
 def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
              controllers: Sequence[str] = tuple(CONTROLLERS), paper_duration: float = 10.0,
-             amplitude_stride: int = 1, paper: bool = True, fmvss: bool = True) -> int:
-    """Run and report everything; returns the number of failed runs."""
+             amplitude_stride: int = 1, paper: bool = True, fmvss: bool = True,
+             backend: str = 'numba') -> int:
+    """Run and report everything; returns the number of failed runs.
+
+    ``backend``: the plant's RK4 step (``vsc_run --backend``); the default, numba, gives the
+    Python reference's results bit for bit (test/plant/test_compiled.py) in a fraction of
+    the time, which matters at the FMVSS runs' 10 ms control period (ten steps per period).
+    """
     from vsc_bringup import metrics as mt
     from vsc_bringup.report import (evaluate_fmvss, fmvss_section, load_run, paper_metrics,
                                     paper_table, write_paper_report)
@@ -113,7 +123,7 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
     first = (paper_jobs(paper_duration) if paper else []) + (sis_jobs(vehicles) if fmvss else [])
     print(f'vsc_evaluate: {len(first)} runs (paper scenario, slowly increasing steer) '
           f'on {workers} workers', file=sys.stderr)
-    results = run_jobs(first, bags, workers=workers, on_done=_progress)
+    results = run_jobs(_on_backend(first, backend), bags, workers=workers, on_done=_progress)
     failed += [r for r in results if not r.ok]
     sections = ['# VSC evaluation', '',
                 f'Made by `vsc_evaluate` on {dt.datetime.now().isoformat(timespec="seconds")}; '
@@ -143,7 +153,8 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
             swd += swd_jobs(v, amplitudes, controllers)
         print(f'vsc_evaluate: {len(swd)} sine-with-dwell runs on {workers} workers',
               file=sys.stderr)
-        swd_results = run_jobs(swd, bags, workers=workers, on_done=_progress)
+        swd_results = run_jobs(_on_backend(swd, backend), bags, workers=workers,
+                               on_done=_progress)
         failed += [r for r in swd_results if not r.ok]
         t_read = time.monotonic()
         loaded = _load_parallel(sis_bags + [r.bag for r in swd_results if r.ok], workers)
@@ -181,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='run every n-th amplitude of the series only (quick looks)')
     ap.add_argument('--no-paper', action='store_true')
     ap.add_argument('--no-fmvss', action='store_true')
+    ap.add_argument('--backend', choices=('python', 'numba'), default='numba',
+                    help='plant RK4 step of every run (the same results; numba is faster)')
     args = ap.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
@@ -188,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
                       controllers=args.controllers, paper_duration=args.paper_duration,
                       amplitude_stride=args.amplitude_stride, paper=not args.no_paper,
-                      fmvss=not args.no_fmvss)
+                      fmvss=not args.no_fmvss, backend=args.backend)
     return 0 if failed == 0 else 1
 
 

@@ -119,7 +119,7 @@ def overrides_from_flags(args: argparse.Namespace) -> list[str]:
              ('vehicle', 'vehicle.preset'), ('speed_kmh', 'speed.target_kmh'),
              ('amplitude_deg', 'steer.amplitude_deg'), ('mu', 'mu'),
              ('duration', 'duration'), ('mode', 'mode'),
-             ('control_period', 'control_period'))
+             ('control_period', 'control_period'), ('backend', 'backend'))
     out: list[str] = []
     for attr, name in table:
         value = getattr(args, attr, None)
@@ -459,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--duration', type=float, help='simulated time [s]')
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), help='plant stepping mode')
     ap.add_argument('--control-period', type=float, help='control period [s] (multiple of dt)')
+    ap.add_argument('--backend', choices=('python', 'numba'),
+                    help="plant RK4 step: python (the reference) or numba (compiled, the same "
+                         "results)")
     ap.add_argument('--bag', type=Path, help='bag folder (default: a new dated folder under bags/runs/)')
     ap.add_argument('--processes', action='store_true', help='each node in its own process')
     ap.add_argument('--executor', choices=EXECUTORS, default='events',

@@ -15,10 +15,11 @@ from typing import Sequence
 from vsc_plant.driver import SPEED_SPECS, STEER_SPECS, SpeedKeeper, SteerInput
 from vsc_plant.model import (LONGITUDINAL_MODELS, OMEGA, TYRE_MODELS, R, U, V, ModelOptions,
                              Outputs, VehicleModel)
-from vsc_plant.paramspec import ParamSpec, check_all
+from vsc_plant.paramspec import ParameterError, ParamSpec, check_all
 from vsc_plant.vehicle import VehicleParams
 
 _P = ParamSpec
+BACKENDS = ('python', 'numba')
 #: Simulation parameters (the node's top-level parameters).
 SIM_SPECS: tuple[ParamSpec, ...] = (
     _P('dt', 0.001, 'RK4 integration step', 's', 0.0, 0.01, lo_open=True),
@@ -30,6 +31,9 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     _P('min_slip_speed', 3.0, 'floor of the speeds that divide in the slip definitions', 'm/s', 0.1, 20.0),
     _P('tyre_model', 'mf94', "'mf94': Magic Formula '94; 'linear': constant cornering stiffness "
        "(the design model's tyres, for checks)", choices=TYRE_MODELS),
+    _P('backend', 'python', "implementation of the RK4 step: 'python' (the reference) or 'numba' "
+       "(vsc_plant.compiled, the same arithmetic compiled; about a second of start-up)",
+       choices=BACKENDS),
 )
 
 
@@ -41,6 +45,7 @@ class SimConfig:
     tyre_set: str = 'tno_205_60R15'
     min_slip_speed: float = 3.0
     tyre_model: str = 'mf94'
+    backend: str = 'python'
 
     @classmethod
     def from_params(cls, values: dict) -> 'SimConfig':
@@ -58,6 +63,14 @@ class PlantSim:
             mu=config.mu, longitudinal_model=config.longitudinal_model,
             tyre_set=config.tyre_set, min_slip_speed=config.min_slip_speed,
             tyre_model=config.tyre_model))
+        self.stepper = self.model          # what advance() calls step() on
+        if config.backend == 'numba':
+            try:
+                from vsc_plant.compiled import CompiledModel
+            except ImportError as exc:
+                raise ParameterError(f"parameter 'backend': 'numba' needs the numba package "
+                                     f"({exc}); install requirements.txt or use 'python'") from exc
+            self.stepper = CompiledModel(self.model)
         self.steer = steer
         sp = check_all(SPEED_SPECS, speed or {}, prefix='speed.')
         target = sp['target_kmh'] / 3.6
@@ -106,14 +119,14 @@ class PlantSim:
     def advance(self, n_steps: int = 1) -> None:
         """Integrate ``n_steps`` RK4 steps with the held brake torques."""
         dt = self.config.dt
-        model = self.model
+        step = self.stepper.step
         x = self.state
         w0, w1, w2, w3 = OMEGA
         for _ in range(n_steps):
             t = self.t
             delta = self.road_wheel_angle(t)
             self.drive = self.keeper.torques(t, x[U], dt, (x[w0], x[w1], x[w2], x[w3]))
-            x_new = model.step(x, dt, delta, self.drive, self.brake, self.ax, self.ay)
+            x_new = step(x, dt, delta, self.drive, self.brake, self.ax, self.ay)
             # body accelerations over the step, held for the next step's load transfer
             self.ax = (x_new[U] - x[U]) / dt - 0.5 * (x[R] * x[V] + x_new[R] * x_new[V])
             self.ay = (x_new[V] - x[V]) / dt + 0.5 * (x[R] * x[U] + x_new[R] * x_new[U])
@@ -139,4 +152,4 @@ class PlantSim:
         return (x[OMEGA[0]], x[OMEGA[1]], x[OMEGA[2]], x[OMEGA[3]])
 
 
-__all__ = ['PlantSim', 'SimConfig', 'SIM_SPECS', 'STEER_SPECS', 'SPEED_SPECS']
+__all__ = ['BACKENDS', 'PlantSim', 'SimConfig', 'SIM_SPECS', 'STEER_SPECS', 'SPEED_SPECS']

@@ -17,6 +17,7 @@
     tyre_model: mf94            # paper: Magic Formula '94 lateral force and aligning moment
     tyre_set: tno_205_60R15
     min_slip_speed: 3.0         # m/s, floor of the slip denominators (standstill, locked wheels)
+    backend: python             # RK4 step in Python (the reference) or 'numba' (compiled, same results)
     vehicle:
       preset: sedan             # vsc_plant/config/vehicle_sedan.yaml (every number sourced there)
     steer:
