@@ -458,6 +458,13 @@ def test_linear_tyres_with_combined_slip_are_refused_like_the_python_model():
         model.step(model.initial_state(20.0), DT, 0.0, (0.0,) * 4, (0.0,) * 4, 0.0, 0.0)
 
 
+def test_every_tyre_index_names_its_field():
+    names = [n for n in dir(compiled) if n.startswith('T_') and n != 'T_C_ALPHA']
+    assert len(names) == len(compiled.TYRE_FIELDS)
+    for name in names:
+        assert compiled.TYRE_FIELDS[getattr(compiled, name)] == '_' + name[2:].lower(), name
+
+
 def test_constants_are_copied_from_the_model_and_its_tyres():
     model, cm = model_pair('oversteer', True, 'linear', 'mf94', 0.4)
     assert cm.model is model and cm.warm_up_seconds is not None

@@ -54,22 +54,17 @@ assert N_STATES == 16   # the kernel's state layout (indices of vsc_plant.model)
 
 # ---- layout of the constant arrays --------------------------------------------------------------
 
-#: Tyre constants (Tyre attributes), one row per wheel in this order. A LinearTyre row holds its
-#: cornering stiffness at index 0 and zeros.
-TYRE_FIELDS = (
-    '_cy', '_ky', '_inv_a4', '_dy2', '_dy1', '_eyp1', '_eyp0', '_eyn1', '_eyn0',
-    '_shy1', '_shy0', '_svy1', '_svy0',
-    '_cz', '_kz2', '_kz1', '_kz_exp', '_dz2', '_dz1',
-    '_ezp2', '_ezp1', '_ezp0', '_ezn2', '_ezn1', '_ezn0', '_shz1', '_shz0', '_svz1', '_svz0',
-    '_cx', '_kx2', '_kx1', '_kx_exp', '_dx2', '_dx1',
-    '_exp2', '_exp1', '_exp0', '_exn2', '_exn1', '_exn0', '_shx1', '_shx0', '_svx1', '_svx0',
-)
+#: Tyre constants (Tyre attributes), one row per wheel: the underscore slots of Tyre, in their
+#: order, which the T_ indices below follow (T_KZ_EXP is the column of '_kz_exp'; a test holds
+#: every T_ name to its field). A LinearTyre row holds its cornering stiffness at index 0.
+TYRE_FIELDS = tuple(name for name in Tyre.__slots__ if name.startswith('_'))
 (T_CY, T_KY, T_INV_A4, T_DY2, T_DY1, T_EYP1, T_EYP0, T_EYN1, T_EYN0,
  T_SHY1, T_SHY0, T_SVY1, T_SVY0,
  T_CZ, T_KZ2, T_KZ1, T_KZ_EXP, T_DZ2, T_DZ1,
  T_EZP2, T_EZP1, T_EZP0, T_EZN2, T_EZN1, T_EZN0, T_SHZ1, T_SHZ0, T_SVZ1, T_SVZ0,
  T_CX, T_KX2, T_KX1, T_KX_EXP, T_DX2, T_DX1,
  T_EXP2, T_EXP1, T_EXP0, T_EXN2, T_EXN1, T_EXN0, T_SHX1, T_SHX0, T_SVX1, T_SVX0) = range(45)
+assert len(TYRE_FIELDS) == 45
 T_C_ALPHA = 0   # LinearTyre
 
 #: Per-wheel constants (VehicleModel attributes), one row per wheel FL, FR, RL, RR.
