@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import importlib.util
 import math
 import os
 import sys
@@ -68,6 +69,11 @@ def swd_jobs(vehicle: str, amplitudes: Sequence[float], controllers: Sequence[st
     return jobs
 
 
+def default_backend() -> str:
+    """numba if it can be imported (the same results, faster), else python."""
+    return 'numba' if importlib.util.find_spec('numba') is not None else 'python'
+
+
 def _on_backend(jobs: Sequence[Job], backend: str) -> list[Job]:
     return [Job(j.name, [*j.argv, '--backend', backend], j.meta) for j in jobs]
 
@@ -105,13 +111,15 @@ def _progress(result: JobResult, done: int, total: int) -> None:
 def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
              controllers: Sequence[str] = tuple(CONTROLLERS), paper_duration: float = 10.0,
              amplitude_stride: int = 1, paper: bool = True, fmvss: bool = True,
-             backend: str = 'numba') -> int:
+             backend: str | None = None) -> int:
     """Run and report everything; returns the number of failed runs.
 
-    ``backend``: the plant's RK4 step (``vsc_run --backend``); the default, numba, gives the
-    Python reference's results bit for bit (test/plant/test_compiled.py) in a fraction of
-    the time, which matters at the FMVSS runs' 10 ms control period (ten steps per period).
+    ``backend``: the plant's RK4 step (``vsc_run --backend``); by default numba where it is
+    installed, else python. numba gives the Python reference's results bit for bit
+    (test/plant/test_compiled.py) in a fraction of the time, which matters at the FMVSS
+    runs' 10 ms control period (ten plant steps per period).
     """
+    backend = backend or default_backend()
     from vsc_bringup import metrics as mt
     from vsc_bringup.report import (evaluate_fmvss, fmvss_section, load_run, paper_metrics,
                                     paper_table, write_paper_report)
@@ -122,7 +130,7 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
     t0 = time.monotonic()
     first = (paper_jobs(paper_duration) if paper else []) + (sis_jobs(vehicles) if fmvss else [])
     print(f'vsc_evaluate: {len(first)} runs (paper scenario, slowly increasing steer) '
-          f'on {workers} workers', file=sys.stderr)
+          f'on {workers} workers, plant backend {backend}', file=sys.stderr)
     results = run_jobs(_on_backend(first, backend), bags, workers=workers, on_done=_progress)
     failed += [r for r in results if not r.ok]
     sections = ['# VSC evaluation', '',
@@ -192,8 +200,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='run every n-th amplitude of the series only (quick looks)')
     ap.add_argument('--no-paper', action='store_true')
     ap.add_argument('--no-fmvss', action='store_true')
-    ap.add_argument('--backend', choices=('python', 'numba'), default='numba',
-                    help='plant RK4 step of every run (the same results; numba is faster)')
+    ap.add_argument('--backend', choices=('python', 'numba'),
+                    help='plant RK4 step of every run (the same results; default: numba '
+                         'where installed, it is faster)')
     args = ap.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')

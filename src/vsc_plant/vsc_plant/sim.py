@@ -32,7 +32,8 @@ SIM_SPECS: tuple[ParamSpec, ...] = (
     _P('tyre_model', 'mf94', "'mf94': Magic Formula '94; 'linear': constant cornering stiffness "
        "(the design model's tyres, for checks)", choices=TYRE_MODELS),
     _P('backend', 'python', "implementation of the RK4 step: 'python' (the reference) or 'numba' "
-       "(vsc_plant.compiled, the same arithmetic compiled; about a second of start-up)",
+       "(vsc_plant.compiled, the same arithmetic compiled; start-up: about 0.5 s, 3-4 s the "
+       "first time, while it compiles)",
        choices=BACKENDS),
 )
 
@@ -53,7 +54,13 @@ class SimConfig:
 
 
 class PlantSim:
-    """Vehicle state, time and held inputs; :meth:`advance` integrates."""
+    """Vehicle state, time and held inputs; :meth:`advance` integrates.
+
+    :meth:`advance` steps with ``stepper``: the :class:`VehicleModel` itself (backend
+    ``python``) or a :class:`vsc_plant.compiled.CompiledModel` of it (``numba``), which copies
+    the model's constants when it is built: a model changed afterwards (``replace_tyres``)
+    needs a new stepper.
+    """
 
     def __init__(self, vehicle: VehicleParams, config: SimConfig = SimConfig(),
                  steer: SteerInput = SteerInput(), speed: dict | None = None) -> None:
