@@ -25,6 +25,8 @@ pytestmark = pytest.mark.ros
 PERIOD = 0.01
 DURATION = 20.0
 WATCHDOG = 0.05        # allocator watchdog_timeout and plant brake_timeout (defaults)
+TRIP = 1.5 * WATCHDOG  # the allocator checks its watchdog every half timeout (node clock):
+                       # it trips up to 1.5 timeouts after the last wrench
 AWAY = 1.0             # s (wall) between a kill and the restart
 MIN_AWAY = 0.5 * AWAY  # s (sim) that such an outage lasts at least (see the real-time test)
 
@@ -154,7 +156,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
     # restarted controller commands a brake again.
     brakes = {_stamp(m): list(m.effort) for _, m in msgs[itf.BRAKE_TORQUE]}
     states = [_stamp(m) for _, m in msgs[itf.ODOM]]
-    after_trip = [t for t in states if t > w0 + WATCHDOG + 2 * PERIOD]
+    after_trip = [t for t in states if t > w0 + TRIP + 2 * PERIOD]
     zeros = next((i for i, t in enumerate(after_trip) if brakes.get(t) != [0.0] * 4),
                  len(after_trip))
     assert zeros >= MIN_AWAY / PERIOD, (f'{zeros} states answered with zero', log[-3000:])
@@ -209,7 +211,7 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
     # While the controller is away, once the allocator's watchdog has tripped, every state
     # is answered (the plant does not wait), with zero torque until the restarted controller
     # commands a brake again.
-    outage = [t for t in states if t > w0 + WATCHDOG + 2 * PERIOD]
+    outage = [t for t in states if t > w0 + TRIP + 2 * PERIOD]
     other = next((i for i, t in enumerate(outage) if brakes.get(t) != [0.0] * 4), len(outage))
     # the controller was away for more than AWAY of wall time, the loop ran >= 1x real time
     assert other >= AWAY / PERIOD, (f'only {other} states answered with zero after the trip',

@@ -40,7 +40,8 @@ continues).
 Safety:
 
 * Watchdog: a timer on the node clock (``use_sim_time`` defaults to True here) checks the
-  time since the last valid wrench; past ``watchdog_timeout`` the node publishes zero torque
+  time since the last valid wrench every half ``watchdog_timeout``, so it trips between one
+  and one and a half timeouts after the last wrench; then the node publishes zero torque
   (stamped with the current clock) at every check and resets the actuator and slip state,
   logging a throttled warning. While tripped it also answers every new state with zero
   torque at the state's stamp, so that a lockstep plant keeps stepping without a controller
