@@ -187,7 +187,7 @@ def main() -> int:
                            stdout=subprocess.DEVNULL)
             minutes = (time.monotonic() - start) / 60.0
             row('6. FMVSS 126 series (2 cars x 3 controllers, all runs)', '< 5', minutes,
-                'min', minutes < 5.0, 'as make demo runs it: backend numba')
+                'min', minutes < 5.0, 'as make demo runs it: backend numba where installed')
 
         # 7. memory of a long lockstep run
         if args.memory_seconds > 0:

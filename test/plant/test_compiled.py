@@ -29,10 +29,9 @@ from vsc_plant.model import (ALPHA, N_STATES, OMEGA, PHI, PSI, R, U, V,  # noqa:
                              LinearTyre, ModelOptions, VehicleModel)
 from vsc_plant.vehicle import load_preset  # noqa: E402
 
-# Roll and compliance steer are 0 in the presets; these gains of the usual size
-# (bench/plant_step.py STEER_TERMS: 0.1 deg/kN, 0.1 rad/rad) switch their terms on.
-STEER_ON = dict(compliance_steer_front=1.8e-6, compliance_steer_rear=-0.9e-6,
-                roll_steer_front=-0.1, roll_steer_rear=0.06)
+# Roll and compliance steer are 0 in the presets: STEER_ON (gains of the usual size) switches
+# their terms on.
+from test_fast_path import STEER_ON  # noqa: E402
 DT = 1e-3
 N_STEPS = 4000
 

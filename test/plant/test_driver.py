@@ -97,6 +97,7 @@ def test_plant_with_the_speed_keeper_against_a_brake_stays_within_the_engine():
     """The oversteer car on mu 0.6 with one rear wheel braked spins out; the keeper, holding
     speed, may not put more power into the wheels than the engine has (before the limits it
     spun them up to about 1,500 rad/s)."""
+    from vsc_plant.model import U
     from vsc_plant.sim import PlantSim, SimConfig
     from vsc_plant.vehicle import load_preset
     sim = PlantSim(load_preset('oversteer'), SimConfig(mu=0.6, longitudinal_model='combined'),
@@ -107,5 +108,5 @@ def test_plant_with_the_speed_keeper_against_a_brake_stays_within_the_engine():
         spins = sim.wheel_speeds
         sim.advance(1)
         worst = max(worst, sum(t * w for t, w in zip(sim.drive, spins)))
-    assert sim.state[3] < 10.0                      # it did spin out (u fell from 22 m/s)
+    assert sim.state[U] < 10.0                      # it did spin out (u fell from 22 m/s)
     assert 0.0 < worst <= 90e3 * (1.0 + 1e-12)

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Sequence
 
 from vsc_bringup.jobs import Job, JobResult, run_jobs
+from vsc_plant.sim import BACKENDS
 
 CONTROLLERS = {'none': ['--controller', 'none'], 'pi': ['--controller', 'pi'],
                'lyapunov': ['--controller', 'lyapunov', '--gains', 'tuned']}
@@ -200,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='run every n-th amplitude of the series only (quick looks)')
     ap.add_argument('--no-paper', action='store_true')
     ap.add_argument('--no-fmvss', action='store_true')
-    ap.add_argument('--backend', choices=('python', 'numba'),
+    ap.add_argument('--backend', choices=BACKENDS,
                     help='plant RK4 step of every run (the same results; default: numba '
                          'where installed, it is faster)')
     args = ap.parse_args(argv)

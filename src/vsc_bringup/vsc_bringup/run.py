@@ -35,6 +35,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
 from vsc_plant.paramspec import ParameterError
+from vsc_plant.sim import BACKENDS
 from vsc_plant.ros_common import StopOnSignals, make_executor, spin_until_done
 
 EXECUTORS = ('events', 'single')
@@ -459,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--duration', type=float, help='simulated time [s]')
     ap.add_argument('--mode', choices=('lockstep', 'realtime'), help='plant stepping mode')
     ap.add_argument('--control-period', type=float, help='control period [s] (multiple of dt)')
-    ap.add_argument('--backend', choices=('python', 'numba'),
+    ap.add_argument('--backend', choices=BACKENDS,
                     help="plant RK4 step: python (the reference) or numba (compiled, the same "
                          "results)")
     ap.add_argument('--bag', type=Path, help='bag folder (default: a new dated folder under bags/runs/)')

@@ -151,27 +151,28 @@ def joint_state_encoder(frame_id: str, names: Sequence[str], position: bool = Tr
     return Encoder(template, at, runs)
 
 
-def wrench_encoder(frame_id: str) -> Encoder:
-    """geometry_msgs/WrenchStamped: encode(sec, nanosec, force x y z, torque x y z)."""
+def _stamped_doubles(frame_id: str, n: int) -> Encoder:
+    """A header with ``frame_id``, then ``n`` float64: encode(sec, nanosec, *n values)."""
     b = _Builder()
     at = b.time()
     b.string(frame_id)
-    values = b.doubles(6)
-    return Encoder(b.template(), at, ((values, 6),))
+    values = b.doubles(n)
+    return Encoder(b.template(), at, ((values, n),))
+
+
+def wrench_encoder(frame_id: str) -> Encoder:
+    """geometry_msgs/WrenchStamped: encode(sec, nanosec, force x y z, torque x y z)."""
+    return _stamped_doubles(frame_id, 6)
 
 
 def twist_encoder(frame_id: str) -> Encoder:
     """geometry_msgs/TwistStamped: encode(sec, nanosec, linear x y z, angular x y z)."""
-    return wrench_encoder(frame_id)            # the same layout: header, then six float64
+    return _stamped_doubles(frame_id, 6)
 
 
 def vector3_encoder(frame_id: str) -> Encoder:
     """geometry_msgs/Vector3Stamped: encode(sec, nanosec, x, y, z)."""
-    b = _Builder()
-    at = b.time()
-    b.string(frame_id)
-    values = b.doubles(3)
-    return Encoder(b.template(), at, ((values, 3),))
+    return _stamped_doubles(frame_id, 3)
 
 
 # ---- decoding --------------------------------------------------------------------------------
