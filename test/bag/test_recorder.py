@@ -133,6 +133,48 @@ def test_recorder_records_what_was_published(ros_context, tmp_path):
     check_mcap(str(tmp_path / 'run' / 'run_0.mcap'))
 
 
+def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_path):
+    """The recorder takes its messages when polled (its timer, vsc_run after each answer),
+    never through the executor: with the timer an hour away, nothing is recorded while the
+    executor spins; poll() then records each message once, and close() what came after."""
+    executor = make_executor(ros_context)
+    recorder = Recorder({interface.ODOM: 'nav_msgs/msg/Odometry'}, bag_dir=tmp_path / 'run',
+                        context=ros_context, poll_period_s=3600.0)
+    feeder = rclpy.create_node('feeder', context=ros_context)
+    pub = feeder.create_publisher(message_class('nav_msgs/msg/Odometry'), interface.ODOM,
+                                  STREAM_QOS)
+    seen: list[bytes] = []
+    feeder.create_subscription(message_class('nav_msgs/msg/Odometry'), interface.ODOM,
+                               seen.append, STREAM_QOS, raw=True)
+    executor.add_node(recorder)
+    executor.add_node(feeder)
+    try:
+        spin_until(executor, lambda: pub.get_subscription_count() == 2, 20.0, 'the match')
+        assert [s.topic_name for s in recorder.recorded_subscriptions] == [interface.ODOM]
+        for i in range(5):
+            pub.publish(stamped('nav_msgs/msg/Odometry', i)[0])
+        deadline = time.monotonic() + 20.0
+        taken = 0
+        while taken < 5 and time.monotonic() < deadline:
+            executor.spin_until_future_complete(Future(), timeout_sec=0.02)
+            assert recorder.message_count == taken     # only poll() records
+            taken += recorder.poll()
+        assert taken == 5 and recorder.poll() == 0
+        for i in range(5, 8):
+            pub.publish(stamped('nav_msgs/msg/Odometry', i)[0])
+        # once a second subscriber in this process has them, so has the recorder's queue
+        spin_until(executor, lambda: len(seen) == 8, 20.0, 'the probe to hear all eight')
+        counts = recorder.close()
+        assert recorder.poll() == 0                    # closed: nothing more
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        feeder.destroy_node()
+    assert counts == {interface.ODOM: 8}
+    got = read_with_rosbags(tmp_path / 'run')[interface.ODOM]
+    assert [value('nav_msgs/msg/Odometry', m) for _, m in got] == [float(i) for i in range(8)]
+
+
 def test_unstamped_or_malformed_messages_use_the_recorder_clock(ros_context, tmp_path):
     topics = {'/test/text': 'std_msgs/msg/String', interface.ODOM: 'nav_msgs/msg/Odometry'}
     executor = make_executor(ros_context)

@@ -116,6 +116,8 @@ def test_lockstep_waits_for_matching_answers_and_counts_a_miss(ros_context):
         **{'steer.maneuver': 'none'}))
     alloc = FakeAllocator(ros_context, skip={10})
     rec = Recorder(ros_context)
+    answered = []                                     # the after_answer hook (vsc_run records)
+    plant.after_answer = lambda: answered.append(plant.k)
     ex = make_executor(ros_context)
     for node in (plant, alloc, rec):
         ex.add_node(node)
@@ -128,6 +130,8 @@ def test_lockstep_waits_for_matching_answers_and_counts_a_miss(ros_context):
             node.destroy_node()
     assert plant.misses == 1                          # the skipped answer
     assert plant.k == 50
+    # 51 states, 50 answers: the hook ran once per answer, after the step it started
+    assert answered == [k for k in range(1, 51) if k != 10] + [50]
     js = rec.msgs[itf.JOINT_STATES]
     # the torque answering step k is applied over step k -> k+1 and reported from then on
     efforts = [tuple(m.effort[3:]) for m in js]

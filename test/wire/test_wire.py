@@ -155,6 +155,24 @@ def test_decode_joint_state_with_any_lengths(names, data):
                                               m.effort.tolist())
 
 
+def test_joint_state_names_are_read_again_when_they_change():
+    """decode_joint_state reuses the names of the last message with as many names when the
+    bytes match: a stream that changes its names, or a caller that changes the list it got,
+    must still read what the message says."""
+    a = rclpy_ser.serialize_message(JointState(name=['wheel_fl', 'wheel_fr'], effort=[1.0, 2.0]))
+    b = rclpy_ser.serialize_message(JointState(name=['wheel_rl', 'wheel_rr'], effort=[3.0, 4.0]))
+    c = rclpy_ser.serialize_message(JointState(name=['wheel_fl', 'wheel_frx'], effort=[5.0, 6.0]))
+    for data, want, effort in ((a, ['wheel_fl', 'wheel_fr'], (1.0, 2.0)),
+                               (b, ['wheel_rl', 'wheel_rr'], (3.0, 4.0)),
+                               (a, ['wheel_fl', 'wheel_fr'], (1.0, 2.0)),
+                               (c, ['wheel_fl', 'wheel_frx'], (5.0, 6.0)),
+                               (a, ['wheel_fl', 'wheel_fr'], (1.0, 2.0))):
+        _, _, names, _, _, e = wire.decode_joint_state(data)
+        assert (names, e) == (want, effort)
+        names.append('changed by the caller')
+    assert wire.decode_joint_state(a)[2] == ['wheel_fl', 'wheel_fr']
+
+
 def test_big_endian_is_read():
     body = struct.pack('>iI', 3, 4) + struct.pack('>I', 5) + b'base\x00' + b'\x00' * 7 \
         + struct.pack('>6d', 1, 2, 3, 4, 5, 6)

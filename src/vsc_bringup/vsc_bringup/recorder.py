@@ -1,9 +1,17 @@
 """The recorder node: every topic of the stack into a rosbag2 MCAP bag, without deserializing.
 
-:class:`Recorder` subscribes to each topic with ``raw=True`` (the callback receives the CDR
-bytes) and with the stack's QoS (:data:`vsc_plant.ros_common.STREAM_QOS`: reliable, volatile,
-keep-last 10, so that a briefly late recorder loses nothing), and hands the bytes to
-:class:`vsc_bringup.bag.BagWriter`. Nothing is deserialized on the hot path.
+:class:`Recorder` subscribes to each topic with ``raw=True`` (it takes the CDR bytes) and with
+the stack's QoS (:data:`vsc_plant.ros_common.STREAM_QOS`: reliable, volatile; the recorder's
+own queue is :data:`RECORDER_DEPTH` deep, so that a briefly late recorder loses nothing), and
+hands the bytes to :class:`vsc_bringup.bag.BagWriter`. Nothing is deserialized on the hot path.
+
+Polled, not called back: the subscriptions belong to a second node, ``<name>_tap``, that no
+executor spins, so messages wait in the DDS queue until :meth:`Recorder.poll` takes them all
+(topic by topic, each in arrival order). The recorder's own steady timer polls every
+``poll_period_s`` (10 ms); ``vsc_run`` also polls after each brake answer, so that in a
+one-process loop the recording happens while the loop waits for its next tick instead of
+between the nodes' callbacks. Taking a waiting message costs about 2 us here against about
+5 us for an executor callback (measured on the project's machine with rclpy 7.1.6).
 
 Log time: each message's own header stamp (simulation time), read from the CDR bytes by
 :func:`vsc_bringup.bag.header_stamp_ns`: every recorded type starts with a
@@ -13,8 +21,8 @@ the simulation's, the same for a run played at any speed, and a message is filed
 it describes rather than when DDS delivered it. When the bytes are too short or the
 encapsulation is not recognised, or for a topic whose type does not start with a stamp
 (:func:`vsc_bringup.bag.schema.starts_with_stamp`), the recorder's own clock (``get_clock()``:
-wall time, or ``/clock`` with ``use_sim_time``) is used instead and counted in
-:attr:`Recorder.fallback_counts`.
+wall time, or ``/clock`` with ``use_sim_time``, read when the message is taken, at most a poll
+period after it arrived) is used instead and counted in :attr:`Recorder.fallback_counts`.
 The publish time stored is the same stamp: rclpy 7.1.6's EventsExecutor cannot call
 subscription callbacks that take the message info (it raises ``SystemError``), so the DDS
 source timestamp is not available without giving up that executor.
@@ -34,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import functools
 import importlib
 import sys
 from pathlib import Path
@@ -116,6 +125,7 @@ class Recorder(Node):
     :param writer: ``inline`` (the bag is written in this process) or ``process`` (written by
         a child process on another core: :class:`~vsc_bringup.bag.writer_process.BagWriterProcess`;
         what ``vsc_run`` uses).
+    :param poll_period_s: period of the timer that calls :meth:`poll` [s, steady clock].
     """
 
     def __init__(self, topics: Mapping[str, str] | None = None, *, bag_dir: Path | str,
@@ -124,7 +134,8 @@ class Recorder(Node):
                  qos: QoSProfile | Mapping[str, QoSProfile] | None = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, flush_period_s: float = 1.0,
                  on_flush: Callable[[int], None] | None = None, compression: str = 'none',
-                 writer: str = 'inline', **node_kwargs: Any) -> None:
+                 writer: str = 'inline', poll_period_s: float = 0.01,
+                 **node_kwargs: Any) -> None:
         super().__init__(node_name, context=context, **node_kwargs)
         self._topics = dict(DEFAULT_TOPICS if topics is None else topics)
         self._qos = {name: self._qos_for(qos, name) for name in self._topics}
@@ -157,13 +168,21 @@ class Recorder(Node):
             self._writer.close()
             super().destroy_node()
             raise
+        # The subscriptions live on a second node that no executor spins: their messages wait
+        # in DDS's queue (RECORDER_DEPTH) until poll() takes them (module docstring).
+        self._tap = Node(f'{node_name}_tap', context=context, namespace=self.get_namespace(),
+                         start_parameter_services=False, enable_rosout=False)
         self._subscriptions_made = [
-            self.create_subscription(classes[name], name, self._callback(name),
-                                     _deep(self._qos[name]), raw=True)
+            self._tap.create_subscription(classes[name], name, _never_called,
+                                          _deep(self._qos[name]), raw=True)
             for name in self._topics]
+        self._taps = [(functools.partial(sub.handle.take_message, sub.msg_type, True),
+                       self._callback(name))
+                      for sub, name in zip(self._subscriptions_made, self._topics)]
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(poll_period_s, self.poll, clock=steady)
         self._flush_timer = self.create_timer(
-            max(flush_period_s, 0.05), self._writer.maybe_flush,
-            clock=Clock(clock_type=ClockType.STEADY_TIME))
+            max(flush_period_s, 0.05), self._writer.maybe_flush, clock=steady)
         self.get_logger().info(f'recording {len(self._topics)} topics to {self.bag_dir}')
 
     @staticmethod
@@ -195,6 +214,28 @@ class Recorder(Node):
         return on_message
 
     # --------------------------------------------------------------------------- public
+
+    def poll(self) -> int:
+        """Take every message that has arrived on the recorded topics and write it, topic by
+        topic in arrival order; returns how many. The recorder's timer calls this every
+        ``poll_period_s``; call it more often to record at a moment of your choosing (as
+        ``vsc_run`` does after each brake answer). Call it from the executor's thread."""
+        if self._closed:
+            return 0
+        n = 0
+        for take, record in self._taps:
+            while True:
+                got = take()
+                if got is None:
+                    break
+                record(got[0])
+                n += 1
+        return n
+
+    @property
+    def recorded_subscriptions(self) -> list:
+        """The subscriptions of the recorded topics (on the recorder's tap node)."""
+        return list(self._subscriptions_made)
 
     def store_parameters(self, parameters: Mapping[str, Any]) -> None:
         """Write (again) the ``vsc_run`` record; readers take the last one."""
@@ -242,19 +283,25 @@ class Recorder(Node):
         """
         if self._closed:
             return self.counts
-        self._closed = True
-        for sub in self._subscriptions_made:
-            self.destroy_subscription(sub)
-        self._subscriptions_made = []
-        self.destroy_timer(self._flush_timer)
-        self._writer.close()
+        try:
+            self.poll()                 # what has arrived is recorded
+        finally:
+            self._closed = True
+            self._taps = []
+            for sub in self._subscriptions_made:
+                self._tap.destroy_subscription(sub)
+            self._subscriptions_made = []
+            self.destroy_timer(self._poll_timer)
+            self.destroy_timer(self._flush_timer)
+            self._writer.close()
         return self.counts
 
     def destroy_node(self) -> None:
-        """Close the bag, then destroy the node."""
+        """Close the bag, then destroy the node (and its tap node)."""
         try:
             self.close()
         finally:
+            self._tap.destroy_node()
             super().destroy_node()
 
 
@@ -262,6 +309,11 @@ class Recorder(Node):
 #: recorder that is briefly late (another process on a loaded machine) loses nothing. Depth
 #: does not affect QoS matching; the bag stores the publishers' profile (STREAM_QOS).
 RECORDER_DEPTH = 1000
+
+
+def _never_called(data: bytes) -> None:
+    """The tap subscriptions' callback: no executor spins the tap node (Recorder.poll)."""
+    raise AssertionError('the recorder tap node must not be spun')
 
 
 def _deep(qos: QoSProfile) -> QoSProfile:

@@ -187,6 +187,8 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         for n in (*nodes, recorder):
             ex.add_node(n)
         _wait_for_matches(ex, recorder, plant)
+        # record after each answer, while the loop waits, not inside its latency
+        plant.after_answer = recorder.poll
         start = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         timer = plant.create_timer(progress_s, lambda: _progress(plant, start, plant.duration),
@@ -222,7 +224,7 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
 def recorder_matched(recorder, *, only: Sequence[str] | None = None,
                      ignore: Sequence[str] = ()) -> bool:
     """Every recorded topic (or those in ``only``) has at least one publisher matched."""
-    for sub in recorder.subscriptions:
+    for sub in recorder.recorded_subscriptions:
         name = sub.topic_name
         if name in ignore or (only is not None and name not in only):
             continue
@@ -253,6 +255,7 @@ def _drain(ex, recorder, plant, timeout: float = 1.0) -> None:
         if states > 0 and all(counts.get(topic, 0) >= states for topic in answers):
             return
         ex.spin_once(timeout_sec=0.01)
+        recorder.poll()
 
 
 def _executable(name: str) -> list[str]:

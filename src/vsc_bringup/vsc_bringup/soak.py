@@ -172,6 +172,7 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
         for n in nodes:
             ex.add_node(n)
         _wait_for_matches(ex, recorder, plant)
+        plant.after_answer = recorder.poll          # as vsc_run records
         start = time.monotonic()
         plant.start()
         with StopOnSignals(on_signal=plant.request_stop) as stop:

@@ -46,6 +46,7 @@ import itertools
 import math
 import time
 from collections import deque
+from typing import Callable
 
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
@@ -132,6 +133,11 @@ class PlantNode(Node):
         #: realtime mode the ticks at which the answer to the previous state had not arrived
         self.latencies: deque[float] = deque(maxlen=100_000)
         self.late_answers = 0
+        #: called (no arguments) after each brake answer has been taken: once it is held for
+        #: the next tick (realtime), or once the next state is out (lockstep). ``vsc_run``
+        #: records here, so that recording runs while the loop waits instead of inside its
+        #: latency (:meth:`vsc_bringup.recorder.Recorder.poll`).
+        self.after_answer: Callable[[], object] | None = None
         self._started = False
         self._stop_requested = False
         self._start_wall = time.monotonic()
@@ -269,12 +275,14 @@ class PlantNode(Node):
                 return
             self._newest = torques
             self._newest_stamp = stamp
-            return
-        if self._awaiting is None or stamp != self._awaiting:
-            self.rejected += 1          # an answer to another step (late, or a foreign node)
-            return
-        self.sim.set_brake(torques)
-        self._step_and_publish()
+        else:
+            if self._awaiting is None or stamp != self._awaiting:
+                self.rejected += 1      # an answer to another step (late, or a foreign node)
+                return
+            self.sim.set_brake(torques)
+            self._step_and_publish()
+        if self.after_answer is not None:
+            self.after_answer()
 
     # ---- stepping ----------------------------------------------------------------------
     def _finished(self) -> bool:

@@ -24,7 +24,7 @@ the type from any publisher (other frame ids, other joint names) and raise
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from typing import Any, Sequence
 
 LITTLE = b'\x00\x01\x00\x00'
 
@@ -348,6 +348,12 @@ def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tu
         raise WireError(str(err)) from None
 
 
+#: decode_joint_state's memory: name count -> (alignment, bytes of the name block, names)
+_NAMES_SEEN: dict[int, tuple[int, bytes, tuple[str, ...]]] = {}
+#: unpackers of n little-endian doubles, by n
+_DOUBLES: dict[int, Any] = {}
+
+
 def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tuple[float, ...],
                                              tuple[float, ...], tuple[float, ...]]:
     """sensor_msgs/JointState -> (stamp, frame_id, names, position, velocity, effort)."""
@@ -360,14 +366,23 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
         if count > len(data):
             raise WireError('sequence longer than the message')
         pos += 4
-        names: list[str] = []
-        for _ in range(count):
-            pos += -pos & 3
-            (n,) = _U32(data, pos)
-            if pos + 4 + n > len(data):
-                raise WireError('message truncated')
-            names.append(_text(data, pos + 4, n))
-            pos += 4 + n
+        # The names of a stream rarely change: if this block of names is the last one seen
+        # with as many names (same bytes, at an offset of the same alignment), reuse its strings.
+        seen = _NAMES_SEEN.get(count)
+        if seen is not None and (pos & 3) == seen[0] and data.startswith(seen[1], pos):
+            names = list(seen[2])
+            pos += len(seen[1])
+        else:
+            start = pos
+            names = []
+            for _ in range(count):
+                pos += -pos & 3
+                (n,) = _U32(data, pos)
+                if pos + 4 + n > len(data):
+                    raise WireError('message truncated')
+                names.append(_text(data, pos + 4, n))
+                pos += 4 + n
+            _NAMES_SEEN[count] = (start & 3, data[start:pos], tuple(names))
         arrays = []
         for _ in range(3):
             pos += -pos & 3
@@ -377,7 +392,10 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
                 pos = _a8(pos)
                 if pos + 8 * n > len(data):
                     raise WireError('message truncated')
-                arrays.append(struct.unpack_from(f'<{n}d', data, pos))
+                unpack = _DOUBLES.get(n)
+                if unpack is None:
+                    unpack = _DOUBLES[n] = struct.Struct(f'<{n}d').unpack_from
+                arrays.append(unpack(data, pos))
                 pos += 8 * n
             else:
                 arrays.append(())
