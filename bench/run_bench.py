@@ -6,7 +6,7 @@ in this one run; ratios (loop against the messaging ceiling) cancel the machine'
 which on these shared 2-core machines varies by tens of percent from run to run.
 
     .venv/bin/python bench/run_bench.py [--quick] [--realtime-seconds S] [--memory-seconds S]
-                                        [--no-fmvss]
+                                        [--no-fmvss] [--no-instructions]
 """
 from __future__ import annotations
 
@@ -97,6 +97,8 @@ def main() -> int:
     ap.add_argument('--memory-seconds', type=float, default=600.0,
                     help='wall time of the lockstep run whose memory is watched (0: skip)')
     ap.add_argument('--no-fmvss', action='store_true', help='skip the FMVSS 126 series timing')
+    ap.add_argument('--no-instructions', action='store_true',
+                    help='skip the callgrind instruction counts (about 5 min)')
     args = ap.parse_args()
     scale = 0.3 if args.quick else 1.0
     rows: list[dict] = []
@@ -126,6 +128,17 @@ def main() -> int:
         numpy_ratio = compare(model='combined', steps=int(2000 * scale) or 200, repeats=5)
         row('1. same model with small numpy arrays / pure Python', 'info',
             numpy_ratio['ratio'], 'x', None, f"numpy {numpy_ratio['numpy_us']:.0f} us/step")
+
+        # instruction counts: the figures that do not move with the machine's load
+        import instructions
+        if not args.no_instructions and instructions.available():
+            for model, steer in (('linear', False), ('combined', False), ('combined', True)):
+                row(f"1. instructions per plant step, python {model}{', steer on' if steer else ''}",
+                    'info', instructions.plant(model, steer), 'instr', None,
+                    'callgrind; bench/instructions.py')
+            row('2. instructions per 1 kHz loop step (1 process, recording)', 'info',
+                instructions.loop(_domain()), 'instr', None,
+                'callgrind, the loop process only; bench/instructions.py')
 
         # 2. lockstep loop in one process, and the messaging ceiling in the same run
         from ceiling import ceiling_steps_per_s
