@@ -3,7 +3,9 @@
 Prints a table (figure, target, measured, pass/fail) and writes it as JSON to
 ``bench/results/<git commit>.json`` for comparison across commits. Every figure is measured
 in this one run; ratios (loop against the messaging ceiling) cancel the machine's speed,
-which on these shared 2-core machines varies by tens of percent from run to run.
+which on these shared 2-core machines varies by tens of percent from run to run. Timed
+lockstep figures and the messaging ceilings are the best of three runs (noise only slows a
+run); the instruction counts (bench/instructions.py) do not depend on the machine's load.
 
     .venv/bin/python bench/run_bench.py [--quick] [--realtime-seconds S] [--memory-seconds S]
                                         [--no-fmvss] [--no-instructions]
@@ -39,6 +41,14 @@ def loop(tmp: Path, name: str, duration: float, *extra: str):
                            '--domain-id', str(_domain()), *extra])
     size = sum(p.stat().st_size for p in bag.glob('*.mcap'))
     return result, size
+
+
+def best_loop(tmp: Path, name: str, duration: float, *extra: str, repeats: int = 3):
+    """The fastest of ``repeats`` lockstep runs (the machine's noise only ever slows a run,
+    as for the plant step's best of five); returns it, its bag size and every run."""
+    runs = [loop(tmp, f'{name}_{i}', duration, *extra) for i in range(repeats)]
+    best, size = max(runs, key=lambda rs: rs[0].sim_time / rs[0].wall_time)
+    return best, size, [r for r, _ in runs]
 
 
 def _rss(pid: int) -> int:
@@ -142,9 +152,12 @@ def main() -> int:
 
         # 2. lockstep loop in one process, and the messaging ceiling in the same run
         from ceiling import ceiling_steps_per_s
-        ceiling = ceiling_steps_per_s(int(3000 * scale), _domain(), transport='wire')
-        typed = ceiling_steps_per_s(int(3000 * scale), _domain(), transport='typed')
-        res, size = loop(tmp, 'loop_1khz', 10.0 * scale)
+        # best of three each, loops and ceilings alike (see best_loop)
+        ceiling = max(ceiling_steps_per_s(int(3000 * scale), _domain(), transport='wire')
+                      for _ in range(3))
+        typed = max(ceiling_steps_per_s(int(3000 * scale), _domain(), transport='typed')
+                    for _ in range(3))
+        res, size, runs_1khz = best_loop(tmp, 'loop_1khz', 10.0 * scale)
         rt = res.sim_time / res.wall_time
         row('2. messaging ceiling, same topics, as the nodes send them', 'info', ceiling,
             'steps/s', None, 'serialised publish, raw subscriptions (vsc_plant.wire)')
@@ -154,23 +167,25 @@ def main() -> int:
         row('2. loop / messaging ceiling (same transport)', '>= 0.70', rt * 1000.0 / ceiling, '',
             rt * 1000.0 / ceiling >= 0.7)
         row('2. loop / typed messaging ceiling', 'info', rt * 1000.0 / typed, '', None)
-        res10, _ = loop(tmp, 'loop_100hz', 20.0 * scale, '--control-period', '0.01')
+        res10, _, _ = best_loop(tmp, 'loop_100hz', 20.0 * scale, '--control-period', '0.01')
         rt10 = res10.sim_time / res10.wall_time
         row('2. lockstep loop, 10 ms control period, 1 process', '>= 10', rt10, 'x RT', rt10 >= 10)
-        res10n, _ = loop(tmp, 'loop_100hz_numba', 20.0 * scale, '--control-period', '0.01',
-                         '--backend', 'numba')
+        res10n, _, _ = best_loop(tmp, 'loop_100hz_numba', 20.0 * scale, '--control-period',
+                                 '0.01', '--backend', 'numba')
         rt10n = res10n.sim_time / res10n.wall_time
         row('2. the same, backend numba', 'info', rt10n, 'x RT', None)
 
         # 5. recorder
-        lost = sum(1 for topic, n in res.counts.items()
-                   if topic != '/diagnostics' and n != res.periods + 1)   # 1 Hz, not per step
+        lost = max(sum(1 for topic, n in r.counts.items()          # in any of the three runs
+                       if topic != '/diagnostics' and n != r.periods + 1)   # (1 Hz, not per step)
+                   for r in runs_1khz)
         row('5. recorder: topics with a lost message at 1 kHz', '0', lost, 'topics', lost == 0)
         row('5. bag bytes per simulated second (1 kHz, uncompressed)', 'info',
             size / res.sim_time, 'B/s', None)
 
         # 3. one process per node
-        resp, _ = loop(tmp, 'loop_proc', 5.0 * scale, '--processes', '--control-period', '0.002')
+        resp, _, _ = best_loop(tmp, 'loop_proc', 5.0 * scale, '--processes', '--control-period',
+                               '0.002')
         rtp = resp.sim_time / resp.wall_time
         row('3. lockstep loop, 3 processes, 2 ms control period', '>= 1', rtp, 'x RT', rtp >= 1.0)
 
