@@ -173,6 +173,15 @@ def test_joint_state_names_are_read_again_when_they_change():
     assert wire.decode_joint_state(a)[2] == ['wheel_fl', 'wheel_fr']
 
 
+def test_joint_state_decoder_memory_stays_bounded():
+    """A publisher that sends ever other name counts and array lengths cannot grow it."""
+    for n in range(1, 200):
+        m = JointState(name=[f'j{i}' for i in range(n)], position=[0.5] * n)
+        assert wire.decode_joint_state(rclpy_ser.serialize_message(m))[3] == (0.5,) * n
+    assert max(wire._NAMES_SEEN) <= wire._MEMO_LIMIT
+    assert max(wire._DOUBLES) <= wire._MEMO_LIMIT
+
+
 def test_big_endian_is_read():
     body = struct.pack('>iI', 3, 4) + struct.pack('>I', 5) + b'base\x00' + b'\x00' * 7 \
         + struct.pack('>6d', 1, 2, 3, 4, 5, 6)

@@ -23,9 +23,8 @@ encapsulation is not recognised, or for a topic whose type does not start with a
 (:func:`vsc_bringup.bag.schema.starts_with_stamp`), the recorder's own clock (``get_clock()``:
 wall time, or ``/clock`` with ``use_sim_time``, read when the message is taken, at most a poll
 period after it arrived) is used instead and counted in :attr:`Recorder.fallback_counts`.
-The publish time stored is the same stamp: rclpy 7.1.6's EventsExecutor cannot call
-subscription callbacks that take the message info (it raises ``SystemError``), so the DDS
-source timestamp is not available without giving up that executor.
+The publish time stored is the same stamp. (Taking a message also gives its DDS source
+timestamp, but that is wall time, and the bag's time axis is the simulation's.)
 
 Crash safety: chunks are flushed and fsync-ed about every ``flush_period_s`` (on writes, and
 by a steady-clock timer when a stream goes idle); after SIGKILL, ``vsc_bag recover`` gets

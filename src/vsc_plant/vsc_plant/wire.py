@@ -348,9 +348,11 @@ def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tu
         raise WireError(str(err)) from None
 
 
-#: decode_joint_state's memory: name count -> (alignment, bytes of the name block, names)
+#: decode_joint_state's memory: name count -> (alignment, bytes of the name block, names),
+#: for up to _MEMO_LIMIT names (so that a stream of ever other counts cannot grow it)
 _NAMES_SEEN: dict[int, tuple[int, bytes, tuple[str, ...]]] = {}
-#: unpackers of n little-endian doubles, by n
+_MEMO_LIMIT = 32
+#: unpackers of n little-endian doubles, by n (n up to _MEMO_LIMIT)
 _DOUBLES: dict[int, Any] = {}
 
 
@@ -382,7 +384,8 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
                     raise WireError('message truncated')
                 names.append(_text(data, pos + 4, n))
                 pos += 4 + n
-            _NAMES_SEEN[count] = (start & 3, data[start:pos], tuple(names))
+            if count <= _MEMO_LIMIT:
+                _NAMES_SEEN[count] = (start & 3, data[start:pos], tuple(names))
         arrays = []
         for _ in range(3):
             pos += -pos & 3
@@ -394,7 +397,9 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
                     raise WireError('message truncated')
                 unpack = _DOUBLES.get(n)
                 if unpack is None:
-                    unpack = _DOUBLES[n] = struct.Struct(f'<{n}d').unpack_from
+                    unpack = struct.Struct(f'<{n}d').unpack_from
+                    if n <= _MEMO_LIMIT:
+                        _DOUBLES[n] = unpack
                 arrays.append(unpack(data, pos))
                 pos += 8 * n
             else:
