@@ -16,8 +16,11 @@ either side. Where numba's math differs from CPython's, the kernel carries a por
 
 - ``math.hypot``: CPython's own vector_norm (scaling, Veltkamp-Dekker split, compensated sum,
   differential correction), not libm ``hypot``, which differs from it in the last bit for a
-  small fraction of inputs (the tests count them). Python >= 3.12 changed vector_norm; the
-  tests compare the port with the running interpreter's ``math.hypot``.
+  small fraction of inputs (the tests count them). Python 3.12 changed its branch for
+  subnormal values; the port follows the running interpreter there (``_SUBNORMAL_RESCALE``),
+  and the tests compare it with the running interpreter's ``math.hypot``. Its main branch
+  (3.11's Veltkamp-Dekker split; 3.12 uses fma) gave the same bits as 3.12.1's in every
+  normal pair tried (the test's sample and 10^6 more), which is evidence, not proof.
 - ``math.remainder``: CPython's m_remainder (fmod and the half-way rule; exact).
 - ``math.atan2``: CPython's special cases for infinities, zeros and NaN before libm atan2.
 - errors: like CPython, ``sin``/``cos``/``tan`` of an infinity and ``remainder`` of one raise
@@ -40,6 +43,7 @@ constructor (:meth:`CompiledModel.warm_up`), so the first real step is not slow.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from typing import Sequence
 
@@ -93,6 +97,13 @@ _QUARTER_PI = 0.25 * math.pi       # CPython m_atan2 writes these as 0.25*Py_MAT
 _THREE_QUARTER_PI = 0.75 * math.pi
 _HALF_PI = 0.5 * math.pi
 _T27 = 134217729.0                 # 2**27 + 1, Veltkamp-Dekker split (CPython vector_norm)
+_DBL_MIN = sys.float_info.min      # 2**-1022, the smallest normal double
+#: CPython 3.12 changed vector_norm's branch for a largest value below DBL_MIN (subnormal):
+#: 3.11 divides by the maximum, 3.12 and later scale both values by 1/DBL_MIN and recurse.
+#: The two differ in the last bit for some subnormal inputs (108 of the 500,010 pairs of
+#: test_hypot_port_equals_math_hypot under Python 3.12.1), so the port follows the
+#: interpreter it runs under (numba's cache is per Python version).
+_SUBNORMAL_RESCALE = sys.version_info >= (3, 12)
 
 _jit = numba.njit(cache=True)      # IEEE semantics: no fastmath; error_model='python'
 
@@ -151,50 +162,67 @@ def py_atan2(y, x):
 
 
 @_jit
-def _vector_norm2(a, b, mx):
-    """CPython 3.11 vector_norm for n = 2, finite a, b in [0, mx], mx > 0 (ported verbatim:
-    every operation in its order)."""
+def _vector_norm2_scaled(a, b, mx, max_e):
+    """CPython 3.11 vector_norm for n = 2, finite a, b in [0, mx], mx > 0, frexp exponent
+    ``max_e`` of mx at least -1023 (ported verbatim: every operation in its order)."""
     csum = 1.0
     frac1 = 0.0
     frac2 = 0.0
     frac3 = 0.0
-    max_e = math.frexp(mx)[1]
-    if max_e >= -1023:
-        scale = math.ldexp(1.0, -max_e)
-        for x in (a, b):
-            x *= scale
-            t = x * _T27
-            hi = t - (t - x)
-            lo = x - hi
-            x = hi * hi
-            oldcsum = csum
-            csum += x
-            frac1 += (oldcsum - csum) + x
-            x = 2.0 * hi * lo
-            oldcsum = csum
-            csum += x
-            frac2 += (oldcsum - csum) + x
-            frac3 += lo * lo
-        h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
-        x = h
+    scale = math.ldexp(1.0, -max_e)
+    for x in (a, b):
+        x *= scale
         t = x * _T27
         hi = t - (t - x)
         lo = x - hi
-        x = -hi * hi
+        x = hi * hi
         oldcsum = csum
         csum += x
         frac1 += (oldcsum - csum) + x
-        x = -2.0 * hi * lo
+        x = 2.0 * hi * lo
         oldcsum = csum
         csum += x
         frac2 += (oldcsum - csum) + x
-        x = -lo * lo
-        oldcsum = csum
-        csum += x
-        frac3 += (oldcsum - csum) + x
-        x = csum - 1.0 + (frac1 + frac2 + frac3)
-        return (h + x / (2.0 * h)) / scale
-    # max_e < -1023: ldexp(1.0, -max_e) would overflow; divide by max instead
+        frac3 += lo * lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    x = h
+    t = x * _T27
+    hi = t - (t - x)
+    lo = x - hi
+    x = -hi * hi
+    oldcsum = csum
+    csum += x
+    frac1 += (oldcsum - csum) + x
+    x = -2.0 * hi * lo
+    oldcsum = csum
+    csum += x
+    frac2 += (oldcsum - csum) + x
+    x = -lo * lo
+    oldcsum = csum
+    csum += x
+    frac3 += (oldcsum - csum) + x
+    x = csum - 1.0 + (frac1 + frac2 + frac3)
+    return (h + x / (2.0 * h)) / scale
+
+
+@_jit
+def _vector_norm2(a, b, mx):
+    """CPython's vector_norm for n = 2, finite a, b in [0, mx], mx > 0, of the interpreter
+    this module runs under (see _SUBNORMAL_RESCALE for the one difference)."""
+    max_e = math.frexp(mx)[1]
+    if max_e >= -1023:
+        return _vector_norm2_scaled(a, b, mx, max_e)
+    # max_e < -1023 (mx subnormal): ldexp(1.0, -max_e) would overflow
+    if _SUBNORMAL_RESCALE:
+        # 3.12 and later: make the values normal and recurse, which lands in the main branch
+        # at once (mx / DBL_MIN >= 2**-52)
+        a = a / _DBL_MIN
+        b = b / _DBL_MIN
+        mx = mx / _DBL_MIN
+        return _DBL_MIN * _vector_norm2_scaled(a, b, mx, math.frexp(mx)[1])
+    # 3.11: divide by max instead
+    csum = 1.0
+    frac1 = 0.0
     for x in (a, b):
         x /= mx
         x = x * x
@@ -206,7 +234,8 @@ def _vector_norm2(a, b, mx):
 
 @_jit
 def py_hypot(x, y):
-    """math.hypot(x, y) of CPython 3.11 (math_hypot + vector_norm), not libm hypot."""
+    """math.hypot(x, y) of CPython (math_hypot + vector_norm; see _vector_norm2), not libm
+    hypot."""
     a = abs(x)
     b = abs(y)
     mx = 0.0
