@@ -73,7 +73,7 @@ def count(code: str) -> int:
         # --trace-children: the venv's interpreter re-executes itself once at start-up
         out = subprocess.run(['valgrind', '--tool=callgrind', '--trace-children=yes',
                               '--callgrind-out-file=/dev/null', sys.executable, str(script)],
-                             capture_output=True, text=True, env=os.environ.copy())
+                             capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f'callgrind run failed ({out.returncode}): {out.stderr[-2000:]}')
     first = int(_COMMAND.search(out.stderr).group(1))

@@ -162,9 +162,9 @@ def py_atan2(y, x):
 
 
 @_jit
-def _vector_norm2_scaled(a, b, mx, max_e):
-    """CPython 3.11 vector_norm for n = 2, finite a, b in [0, mx], mx > 0, frexp exponent
-    ``max_e`` of mx at least -1023 (ported verbatim: every operation in its order)."""
+def _vector_norm2_scaled(a, b, max_e):
+    """CPython 3.11 vector_norm for n = 2, finite a, b >= 0 whose larger one has the frexp
+    exponent ``max_e``, at least -1023 (ported verbatim: every operation in its order)."""
     csum = 1.0
     frac1 = 0.0
     frac2 = 0.0
@@ -211,15 +211,13 @@ def _vector_norm2(a, b, mx):
     this module runs under (see _SUBNORMAL_RESCALE for the one difference)."""
     max_e = math.frexp(mx)[1]
     if max_e >= -1023:
-        return _vector_norm2_scaled(a, b, mx, max_e)
+        return _vector_norm2_scaled(a, b, max_e)
     # max_e < -1023 (mx subnormal): ldexp(1.0, -max_e) would overflow
     if _SUBNORMAL_RESCALE:
         # 3.12 and later: make the values normal and recurse, which lands in the main branch
         # at once (mx / DBL_MIN >= 2**-52)
-        a = a / _DBL_MIN
-        b = b / _DBL_MIN
-        mx = mx / _DBL_MIN
-        return _DBL_MIN * _vector_norm2_scaled(a, b, mx, math.frexp(mx)[1])
+        return _DBL_MIN * _vector_norm2_scaled(a / _DBL_MIN, b / _DBL_MIN,
+                                               math.frexp(mx / _DBL_MIN)[1])
     # 3.11: divide by max instead
     csum = 1.0
     frac1 = 0.0

@@ -348,9 +348,9 @@ def decode_imu(data: bytes) -> tuple[tuple[int, int], str, tuple[float, ...], tu
         raise WireError(str(err)) from None
 
 
-#: decode_joint_state's memory: name count -> (alignment, bytes of the name block, names),
-#: for up to _MEMO_LIMIT names (so that a stream of ever other counts cannot grow it)
-_NAMES_SEEN: dict[int, tuple[int, bytes, tuple[str, ...]]] = {}
+#: decode_joint_state's memory: name count -> (bytes of the name block, names), for up to
+#: _MEMO_LIMIT names (so that a stream of ever other counts cannot grow it)
+_NAMES_SEEN: dict[int, tuple[bytes, tuple[str, ...]]] = {}
 _MEMO_LIMIT = 32
 #: unpackers of n little-endian doubles, by n (n up to _MEMO_LIMIT)
 _DOUBLES: dict[int, Any] = {}
@@ -368,12 +368,13 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
         if count > len(data):
             raise WireError('sequence longer than the message')
         pos += 4
-        # The names of a stream rarely change: if this block of names is the last one seen
-        # with as many names (same bytes, at an offset of the same alignment), reuse its strings.
+        # The names of a stream rarely change: if this block of names has the bytes of the
+        # last one seen with as many names, reuse its strings. (The block always starts
+        # 4-aligned, right after its count, so equal bytes parse to equal names.)
         seen = _NAMES_SEEN.get(count)
-        if seen is not None and (pos & 3) == seen[0] and data.startswith(seen[1], pos):
-            names = list(seen[2])
-            pos += len(seen[1])
+        if seen is not None and data.startswith(seen[0], pos):
+            names = list(seen[1])
+            pos += len(seen[0])
         else:
             start = pos
             names = []
@@ -385,7 +386,7 @@ def decode_joint_state(data: bytes) -> tuple[tuple[int, int], str, list[str], tu
                 names.append(_text(data, pos + 4, n))
                 pos += 4 + n
             if count <= _MEMO_LIMIT:
-                _NAMES_SEEN[count] = (start & 3, data[start:pos], tuple(names))
+                _NAMES_SEEN[count] = (data[start:pos], tuple(names))
         arrays = []
         for _ in range(3):
             pos += -pos & 3
