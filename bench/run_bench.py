@@ -6,6 +6,9 @@ in this one run; ratios (loop against the messaging ceiling) cancel the machine'
 which on these shared 2-core machines varies by tens of percent from run to run. Timed
 lockstep figures and the messaging ceilings are the best of three runs (noise only slows a
 run); the instruction counts (bench/instructions.py) do not depend on the machine's load.
+A loop's speed is simulated time over the wall time from its first state to its last
+(``RunResult.real_time_factor``), so that starting three processes does not count as loop
+time; the three-process run's whole wall time is reported beside it.
 
     .venv/bin/python bench/run_bench.py [--quick] [--realtime-seconds S] [--memory-seconds S]
                                         [--no-fmvss] [--no-instructions]
@@ -47,7 +50,7 @@ def best_loop(tmp: Path, name: str, duration: float, *extra: str, repeats: int =
     """The fastest of ``repeats`` lockstep runs (the machine's noise only ever slows a run,
     as for the plant step's best of five); returns it, its bag size and every run."""
     runs = [loop(tmp, f'{name}_{i}', duration, *extra) for i in range(repeats)]
-    best, size = max(runs, key=lambda rs: rs[0].sim_time / rs[0].wall_time)
+    best, size = max(runs, key=lambda rs: rs[0].real_time_factor)
     return best, size, [r for r, _ in runs]
 
 
@@ -158,7 +161,7 @@ def main() -> int:
         typed = max(ceiling_steps_per_s(int(3000 * scale), _domain(), transport='typed')
                     for _ in range(3))
         res, size, runs_1khz = best_loop(tmp, 'loop_1khz', 10.0 * scale)
-        rt = res.sim_time / res.wall_time
+        rt = res.real_time_factor
         row('2. messaging ceiling, same topics, as the nodes send them', 'info', ceiling,
             'steps/s', None, 'serialised publish, raw subscriptions (vsc_plant.wire)')
         row('2. messaging ceiling, same topics, typed messages', 'info', typed, 'steps/s', None,
@@ -168,11 +171,11 @@ def main() -> int:
             rt * 1000.0 / ceiling >= 0.7)
         row('2. loop / typed messaging ceiling', 'info', rt * 1000.0 / typed, '', None)
         res10, _, _ = best_loop(tmp, 'loop_100hz', 20.0 * scale, '--control-period', '0.01')
-        rt10 = res10.sim_time / res10.wall_time
+        rt10 = res10.real_time_factor
         row('2. lockstep loop, 10 ms control period, 1 process', '>= 10', rt10, 'x RT', rt10 >= 10)
         res10n, _, _ = best_loop(tmp, 'loop_100hz_numba', 20.0 * scale, '--control-period',
                                  '0.01', '--backend', 'numba')
-        rt10n = res10n.sim_time / res10n.wall_time
+        rt10n = res10n.real_time_factor
         row('2. the same, backend numba', 'info', rt10n, 'x RT', None)
 
         # 5. recorder
@@ -186,8 +189,10 @@ def main() -> int:
         # 3. one process per node
         resp, _, _ = best_loop(tmp, 'loop_proc', 5.0 * scale, '--processes', '--control-period',
                                '0.002')
-        rtp = resp.sim_time / resp.wall_time
+        rtp = resp.real_time_factor
         row('3. lockstep loop, 3 processes, 2 ms control period', '>= 1', rtp, 'x RT', rtp >= 1.0)
+        row('3. the same over the whole run, starting the processes included', 'info',
+            resp.sim_time / resp.wall_time, 'x RT', None, f'{resp.wall_time:.1f} s wall in all')
 
         # 4. real time at 1 kHz
         seconds = args.realtime_seconds * scale

@@ -133,6 +133,13 @@ def test_recorder_records_what_was_published(ros_context, tmp_path):
     check_mcap(str(tmp_path / 'run' / 'run_0.mcap'))
 
 
+def publish_timed(pub, msg) -> tuple[int, int]:
+    """Publish; the system time [ns] just before and just after."""
+    before = time.time_ns()
+    pub.publish(msg)
+    return before, time.time_ns()
+
+
 def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_path):
     """The recorder takes its messages when polled (its timer, vsc_run after each answer),
     never through the executor: with the timer an hour away, nothing is recorded while the
@@ -151,8 +158,9 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
     try:
         spin_until(executor, lambda: pub.get_subscription_count() == 2, 20.0, 'the match')
         assert [s.topic_name for s in recorder.recorded_subscriptions] == [interface.ODOM]
+        wall: dict[int, tuple[int, int]] = {}      # i -> system time before, after publishing
         for i in range(5):
-            pub.publish(stamped('nav_msgs/msg/Odometry', i)[0])
+            wall[i] = publish_timed(pub, stamped('nav_msgs/msg/Odometry', i)[0])
         deadline = time.monotonic() + 20.0
         taken = 0
         while taken < 5 and time.monotonic() < deadline:
@@ -160,8 +168,10 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
             assert recorder.message_count == taken     # only poll() records
             taken += recorder.poll()
         assert taken == 5 and recorder.poll() == 0
+        assert recorder.source_time_span(interface.CLOCK) is None     # not recorded at all
         for i in range(5, 8):
-            pub.publish(stamped('nav_msgs/msg/Odometry', i)[0])
+            time.sleep(0.005)          # a source timestamp tells its message from the others'
+            wall[i] = publish_timed(pub, stamped('nav_msgs/msg/Odometry', i)[0])
         # once a second subscriber in this process has them, so has the recorder's queue
         spin_until(executor, lambda: len(seen) == 8, 20.0, 'the probe to hear all eight')
         counts = recorder.close()
@@ -171,6 +181,10 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
         recorder.destroy_node()
         feeder.destroy_node()
     assert counts == {interface.ODOM: 8}
+    # the span is that of the first message of the first poll and the last of the last poll
+    first, last = recorder.source_time_span(interface.ODOM)
+    assert wall[0][0] <= first <= wall[0][1]
+    assert wall[7][0] <= last <= wall[7][1]
     got = read_with_rosbags(tmp_path / 'run')[interface.ODOM]
     assert [value('nav_msgs/msg/Odometry', m) for _, m in got] == [float(i) for i in range(8)]
 

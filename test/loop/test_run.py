@@ -109,10 +109,26 @@ def test_processes_give_the_same_result(paper_run, tmp_path, domain_id):
     result, bag2 = run(tmp_path, 'processes', domain_id, '--processes')
     assert result.ok, result.summary()
     assert plant_states(bag2) == plant_states(bag)
+    # the loop's own time leaves out starting the three processes (a second or more)
+    assert 0.0 < result.loop_wall_time < result.wall_time
     stored = read_run_parameters(bag2)         # fetched from the nodes' parameter services
     assert stored['plant']['duration'] == DURATION
     assert stored['controller']['controller.type'] == 'lyapunov'
     assert 'allocator.method' in stored['allocator']
+
+
+def test_the_loop_is_timed_from_its_first_state_to_its_last(paper_run, tmp_path, domain_id):
+    """RunResult.loop_wall_time: lockstep, it lies within the run's wall time; in real time,
+    the plant's 1 ms timer cannot publish 500 periods in much less than 0.5 s (its ticks are
+    due at fixed times; only the first may come late and shorten the span), and the figure is
+    wall seconds: not nanoseconds, not ten times the duration."""
+    result, _ = paper_run
+    assert 0.0 < result.loop_wall_time <= result.wall_time
+    assert result.real_time_factor == result.sim_time / result.loop_wall_time
+    rt, _ = run(tmp_path, 'realtime', domain_id, '--mode', 'realtime', '--duration', '0.5')
+    assert rt.ok, rt.summary()
+    assert rt.periods == 500
+    assert 0.45 <= rt.loop_wall_time < 5.0, rt.summary()
 
 
 def test_the_compiled_plant_step_gives_the_same_run(paper_run, tmp_path, domain_id):

@@ -24,7 +24,8 @@ encapsulation is not recognised, or for a topic whose type does not start with a
 wall time, or ``/clock`` with ``use_sim_time``, read when the message is taken, at most a poll
 period after it arrived) is used instead and counted in :attr:`Recorder.fallback_counts`.
 The publish time stored is the same stamp. (Taking a message also gives its DDS source
-timestamp, but that is wall time, and the bag's time axis is the simulation's.)
+timestamp, but that is wall time, and the bag's time axis is the simulation's. The recorder
+keeps those of each topic's first and last message: :meth:`Recorder.source_time_span`.)
 
 Crash safety: chunks are flushed and fsync-ed about every ``flush_period_s`` (on writes, and
 by a steady-clock timer when a stream goes idle); after SIGKILL, ``vsc_bag recover`` gets
@@ -175,9 +176,10 @@ class Recorder(Node):
             self._tap.create_subscription(classes[name], name, _never_called,
                                           _deep(self._qos[name]), raw=True)
             for name in self._topics]
-        self._taps = [(functools.partial(sub.handle.take_message, sub.msg_type, True),
+        self._taps = [(name, functools.partial(sub.handle.take_message, sub.msg_type, True),
                        self._callback(name))
                       for sub, name in zip(self._subscriptions_made, self._topics)]
+        self._source_spans: dict[str, list[int]] = {}    # topic -> [first, last] (poll)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll_period_s, self.poll, clock=steady)
         self._flush_timer = self.create_timer(
@@ -222,14 +224,29 @@ class Recorder(Node):
         if self._closed:
             return 0
         n = 0
-        for take, record in self._taps:
-            while True:
-                got = take()
-                if got is None:
-                    break
+        spans = self._source_spans
+        for topic, take, record in self._taps:
+            got = take()
+            if got is None:
+                continue
+            span = spans.get(topic)
+            if span is None:
+                spans[topic] = span = [got[1]['source_timestamp'], 0]
+            while got is not None:
                 record(got[0])
                 n += 1
+                last = got
+                got = take()
+            span[1] = last[1]['source_timestamp']
         return n
+
+    def source_time_span(self, topic: str) -> tuple[int, int] | None:
+        """DDS source timestamps [ns, the publisher's system clock] of the first and the last
+        message recorded on ``topic``, or None before the first. ``vsc_run`` times the loop
+        with those of ``/clock``: from the first state published to the last, in whatever
+        process the plant runs, without start-up or shutdown."""
+        span = self._source_spans.get(topic)
+        return None if span is None else (span[0], span[1])
 
     @property
     def recorded_subscriptions(self) -> list:

@@ -72,7 +72,13 @@ class RunResult:
     completed: bool = False
     bag_closed: bool = False
     sim_time: float = 0.0
+    #: wall seconds of the whole run: in ``--processes`` mode from starting the nodes to the
+    #: plant's exit (process start-up included), else from starting the loop to its end
     wall_time: float = 0.0
+    #: wall seconds from the first state published to the last (the DDS source timestamps of
+    #: the first and last ``/clock`` recorded): the loop alone, the same in both modes; 0 when
+    #: fewer than two states were recorded
+    loop_wall_time: float = 0.0
     periods: int = 0
     misses: int = 0
     counts: dict[str, int] = field(default_factory=dict)
@@ -88,11 +94,17 @@ class RunResult:
     def ok(self) -> bool:
         return self.completed and self.bag_closed and not self.node_exits
 
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated over wall time of the loop alone (:attr:`loop_wall_time`; NaN without)."""
+        return self.sim_time / self.loop_wall_time if self.loop_wall_time > 0 else float('nan')
+
     def summary(self) -> str:
         rt = self.sim_time / self.wall_time if self.wall_time > 0 else float('nan')
         lines = [
             f"run {'completed' if self.completed else 'STOPPED EARLY'}: {self.sim_time:.3f} s "
-            f'simulated in {self.wall_time:.2f} s wall ({rt:.2f}x real time), '
+            f'simulated in {self.wall_time:.2f} s wall ({rt:.2f}x real time; the loop alone, '
+            f'first to last state: {self.loop_wall_time:.2f} s, {self.real_time_factor:.2f}x), '
             f'{self.periods} control periods, {self.misses} missed lockstep answers',
             f"bag {'closed' if self.bag_closed else 'NOT CLOSED'}: {self.bag}",
         ]
@@ -202,7 +214,7 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         if timer is not None:
             timer.cancel()
         # let the answers to the last state reach the recorder
-        _drain(ex, recorder, plant)
+        _drain(ex, recorder)
         result.completed = plant.done.done() and not stop.requested and \
             (plant.duration == 0.0 or plant.sim.t >= plant.duration - 1e-9)
         result.sim_time, result.periods, result.misses = plant.sim.t, plant.k, plant.misses
@@ -214,11 +226,20 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         if recorder is not None:
             result.counts = recorder.close()
             result.bag_closed = recorder.closed
+            result.loop_wall_time = _loop_wall_time(recorder)
             recorder.destroy_node()
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=context)
     return result
+
+
+def _loop_wall_time(recorder) -> float:
+    """Wall seconds between the first and the last ``/clock`` recorded (their DDS source
+    timestamps, taken by the plant's process when it published them)."""
+    from vsc_plant import interface as itf
+    span = recorder.source_time_span(itf.CLOCK)
+    return 0.0 if span is None else max(span[1] - span[0], 0) * 1e-9
 
 
 def recorder_matched(recorder, *, only: Sequence[str] | None = None,
@@ -244,18 +265,21 @@ def _wait_for_matches(ex, recorder, plant, timeout: float = 15.0) -> None:
           f'{timeout:.0f} s; starting anyway', file=sys.stderr)
 
 
-def _drain(ex, recorder, plant, timeout: float = 1.0) -> None:
-    """Spin briefly so that the answers to the last published state are recorded."""
+def _drain(ex, recorder, timeout: float = 1.0) -> None:
+    """Spin (at most ``timeout``) until the answers to the last published state are recorded."""
     deadline = time.monotonic() + timeout
     from vsc_plant import interface as itf
     answers = (itf.WRENCH, itf.REFERENCE, itf.ESTIMATE, itf.BRAKE_TORQUE, itf.ALLOCATOR_MOMENT)
-    while time.monotonic() < deadline:
+    never = rclpy.task.Future()
+    while True:
+        recorder.poll()
         counts = recorder.counts
         states = counts.get(itf.ODOM, 0)
         if states > 0 and all(counts.get(topic, 0) >= states for topic in answers):
             return
-        ex.spin_once(timeout_sec=0.01)
-        recorder.poll()
+        if time.monotonic() >= deadline:
+            return
+        ex.spin_until_future_complete(never, timeout_sec=0.01)
 
 
 def _executable(name: str) -> list[str]:
@@ -336,7 +360,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                           f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
                           f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
         result.wall_time = time.monotonic() - start
-        ex.spin_until_future_complete(never, timeout_sec=1.0)   # the last answers
+        _drain(ex, recorder)          # the answers to the last state (at most 1 s)
         result.completed = procs['plant'].poll() == 0 and not stop.requested
         ex.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -353,6 +377,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
         if recorder is not None:
             result.counts = recorder.close()
             result.bag_closed = recorder.closed
+            result.loop_wall_time = _loop_wall_time(recorder)
             recorder.destroy_node()
         rclpy.try_shutdown(context=context)
     clock_count = result.counts.get(itf.CLOCK, 0)
