@@ -103,7 +103,8 @@ def main() -> int:
     if not available():
         print('valgrind not found: no instruction counts')
         return 0
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from vsc_bringup.dds import local_environment
+    local_environment(os.environ)
     os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 30))
     result = {}
     for model, steer in (('linear', False), ('combined', False), ('combined', True)):

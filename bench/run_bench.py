@@ -28,7 +28,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+from vsc_bringup.dds import local_environment  # noqa: E402
+
+local_environment(os.environ)
 os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 30))
 
 

@@ -1,8 +1,10 @@
 """Shared fixtures: every rclpy context a test makes is private and on a domain of its own.
 
 DDS discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, set here for
-this process and every child). Domain ids are drawn from this process's id and a counter, so
-parallel test runs (and parallel tests inside one run) never see each other's topics.
+this process and every child), with the bring-up tools' Fast DDS profile
+(:func:`vsc_bringup.dds.local_environment`). Domain ids are drawn from this process's id and a
+counter, so parallel test runs (and parallel tests inside one run) never see each other's
+topics.
 """
 from __future__ import annotations
 
@@ -14,7 +16,10 @@ from pathlib import Path
 
 import pytest
 
+from vsc_bringup.dds import local_environment
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+local_environment(os.environ)       # and Fast DDS's quick announcements (vsc_bringup.dds)
 
 # Fast DDS maps domain d to UDP ports 7400 + 250 d + ...; ids up to 101 are safe on Linux.
 # A domain in use is locked (flock on a file per id), so that two test runs at once, or a test

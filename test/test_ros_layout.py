@@ -46,6 +46,10 @@ def test_colcon_install_layout(install):
         assert (install / pkg / 'share' / pkg / 'package.xml').is_file()
     config = install / 'vsc_plant' / 'share' / 'vsc_plant' / 'config'
     assert {'vehicle_sedan.yaml', 'vehicle_oversteer.yaml'} <= {p.name for p in config.iterdir()}
+    # the Fast DDS profile of the bring-up tools: in share/ and beside the module that finds it
+    profile = 'fastdds_discovery.xml'
+    assert (install / 'vsc_bringup' / 'share' / 'vsc_bringup' / 'config' / profile).is_file()
+    assert list((install / 'vsc_bringup').glob(f'lib/python*/site-packages/vsc_bringup/config/{profile}'))
 
 
 @pytest.mark.ros

@@ -9,11 +9,12 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['config/*.yaml', 'config/scenarios/*.yaml']},
+    package_data={package_name: ['config/*.yaml', 'config/*.xml', 'config/scenarios/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob(package_name + '/config/*.yaml')),
+        ('share/' + package_name + '/config', glob(package_name + '/config/*.yaml')
+         + glob(package_name + '/config/*.xml')),
         ('share/' + package_name + '/config/scenarios',
          glob(package_name + '/config/scenarios/*.yaml')),
     ],

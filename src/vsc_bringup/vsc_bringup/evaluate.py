@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from vsc_bringup.dds import local_environment
 from vsc_bringup.jobs import Job, JobResult, run_jobs
 from vsc_plant.sim import BACKENDS
 
@@ -205,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='plant RK4 step of every run (the same results; default: numba '
                          'where installed, it is faster)')
     args = ap.parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    local_environment(os.environ)
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = args.out or Path('bags') / 'runs' / f'evaluation_{stamp}'
     failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,

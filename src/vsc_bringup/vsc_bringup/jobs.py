@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from vsc_bringup.dds import local_environment
+
 
 @dataclass
 class Job:
@@ -54,7 +56,7 @@ def run_jobs(jobs: Sequence[Job], bag_root: Path, *, workers: int = 2,
     directions, cost about the same). A job whose run fails is reported, not retried.
     """
     bag_root.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = local_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
     procs = []
     for w, domain in enumerate(domain_block(workers)):
         share = [(i, j) for i, j in enumerate(jobs) if i % workers == w]

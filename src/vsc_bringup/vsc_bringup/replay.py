@@ -77,6 +77,7 @@ from vsc_plant import interface as itf
 
 from .bag.reader import mcap_path, read_metadata_yaml, read_run_parameters
 from .bag.writer import qos_profiles
+from .dds import local_environment
 from .run import split_ros_args
 from .signals import flatten_names
 
@@ -1445,7 +1446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``vsc_replay``; returns the exit status (module docstring)."""
     from vsc_plant.paramspec import ParameterError
 
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    local_environment(os.environ)
     own, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     try:

@@ -34,6 +34,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
+from vsc_bringup.dds import local_environment
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.sim import BACKENDS
 from vsc_plant.ros_common import StopOnSignals, make_executor, spin_until_done
@@ -303,8 +304,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     from vsc_bringup.recorder import Recorder
     from vsc_plant import interface as itf
 
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env = local_environment(dict(os.environ))
     env['VSC_EXECUTOR'] = executor
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -532,7 +532,7 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    local_environment(os.environ)
     from vsc_bringup.bag.writer import BagError
     try:
         result = run_scenario(sys.argv[1:] if argv is None else argv)

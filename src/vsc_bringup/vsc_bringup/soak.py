@@ -42,6 +42,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from vsc_bringup.dds import local_environment
 from vsc_plant import interface as itf
 from vsc_plant import wire
 from vsc_plant.ros_common import STREAM_QOS, StopOnSignals, make_executor, spin_until_done
@@ -234,7 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument('--bag', type=Path)
     ap.add_argument('--domain-id', type=int)
     args = ap.parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    local_environment(os.environ)
     bag = args.bag or Path(tempfile.mkdtemp(prefix='vsc_soak_')) / 'bag'
     return soak(args.duration, args.rate, args.seed, bag, args.domain_id, args.loss_rate)
 
