@@ -187,6 +187,12 @@ def main() -> int:
         row('5. recorder: topics with a lost message at 1 kHz', '0', lost, 'topics', lost == 0)
         row('5. bag bytes per simulated second (1 kHz, uncompressed)', 'info',
             size / res.sim_time, 'B/s', None)
+        import recorder_saturation
+        row('5. recorder intake at saturation (take, read stamp, hand to the writer)', 'info',
+            recorder_saturation.intake(_domain()), 'msg/s', None,
+            'bench/recorder_saturation.py; a 1 kHz loop needs 9,000')
+        row('5. bag writer child at saturation (MCAP written, bag closed)', 'info',
+            recorder_saturation.writer(), 'msg/s', None, 'bench/recorder_saturation.py')
 
         # 3. one process per node
         resp, _, _ = best_loop(tmp, 'loop_proc', 5.0 * scale, '--processes', '--control-period',

@@ -367,3 +367,23 @@ def test_main_closes_the_bag_on_signal(ros_context, ros_env, tmp_path, signum):
     assert read_run_parameters(bag) == {'plant': {'mass': 1500.0}}
     assert f'{interface.ODOM}: {primes + count}' in (tmp_path / 'child.err').read_text()
     assert os.path.getsize(bag / 'run_0.mcap') > 0
+
+
+def test_the_saturation_benchmark_records_the_stacks_own_messages():
+    """bench/recorder_saturation.py times the recorder with the bytes the nodes publish: one
+    message of each per-step topic of the stack, a well-formed message of its type."""
+    import importlib.util
+
+    from rclpy.serialization import deserialize_message
+    spec = importlib.util.spec_from_file_location(
+        'bench_recorder_saturation', HERE.parents[1] / 'bench' / 'recorder_saturation.py')
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    messages = bench.step_messages()
+    assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS}
+    for topic, data in messages.items():
+        msg = deserialize_message(data, message_class(DEFAULT_TOPICS[topic]))
+        stamp = msg.clock if topic == interface.CLOCK else msg.header.stamp
+        assert (stamp.sec, stamp.nanosec) == (1, 0), topic
+        if topic != interface.CLOCK:
+            assert msg.header.frame_id in (interface.ODOM_FRAME, interface.BASE_FRAME), topic
