@@ -176,10 +176,12 @@ class Recorder(Node):
             self._tap.create_subscription(classes[name], name, _never_called,
                                           _deep(self._qos[name]), raw=True)
             for name in self._topics]
-        self._taps = [(name, functools.partial(sub.handle.take_message, sub.msg_type, True),
-                       self._callback(name))
+        # topic -> DDS source timestamps [first, last] of what poll() took (None before)
+        self._source_spans: dict[str, list[int | None]] = {
+            name: [None, None] for name in self._topics}
+        self._taps = [(functools.partial(sub.handle.take_message, sub.msg_type, True),
+                       self._callback(name), self._source_spans[name])
                       for sub, name in zip(self._subscriptions_made, self._topics)]
-        self._source_spans: dict[str, list[int]] = {}    # topic -> [first, last] (poll)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll_period_s, self.poll, clock=steady)
         self._flush_timer = self.create_timer(
@@ -224,14 +226,12 @@ class Recorder(Node):
         if self._closed:
             return 0
         n = 0
-        spans = self._source_spans
-        for topic, take, record in self._taps:
+        for take, record, span in self._taps:
             got = take()
             if got is None:
                 continue
-            span = spans.get(topic)
-            if span is None:
-                spans[topic] = span = [got[1]['source_timestamp'], 0]
+            if span[0] is None:
+                span[0] = got[1]['source_timestamp']
             while got is not None:
                 record(got[0])
                 n += 1
@@ -242,11 +242,12 @@ class Recorder(Node):
 
     def source_time_span(self, topic: str) -> tuple[int, int] | None:
         """DDS source timestamps [ns, the publisher's system clock] of the first and the last
-        message recorded on ``topic``, or None before the first. ``vsc_run`` times the loop
-        with those of ``/clock``: from the first state published to the last, in whatever
-        process the plant runs, without start-up or shutdown."""
-        span = self._source_spans.get(topic)
-        return None if span is None else (span[0], span[1])
+        message recorded on ``topic``, or None before the first (and for a topic it does not
+        record). ``vsc_run`` times the loop with those of ``/clock``: from the first state
+        published to the last, in whatever process the plant runs, without start-up or
+        shutdown."""
+        first, last = self._source_spans.get(topic, (None, None))
+        return None if first is None else (first, last)
 
     @property
     def recorded_subscriptions(self) -> list:
