@@ -199,7 +199,7 @@ class VehicleModel:
     Construction precomputes every constant; :meth:`derivatives` and :meth:`step` work on
     plain lists of floats and allocate nothing but their result lists. They are the hot path
     (performance target: one RK4 step <= 40 us): constants are read into locals once per call,
-    the tyres are called through their fused methods (``Tyre.fy0_mz0``,
+    the tyres are called through their fused methods (``Tyre.fy0_mz0``, ``Tyre.fy0_fused``,
     ``Tyre.combined_fused``), and every operation is kept in the order of the readable
     formulation, so that ``test/plant/test_fast_path.py`` can hold the results bit-identical
     to it.
@@ -274,13 +274,16 @@ class VehicleModel:
 
     def _build_wheels(self) -> None:
         # per-wheel constants, in wheel order, unpacked once per wheel in derivatives(): the
-        # state indices of the wheel's spin and slip angle, the tyre, its combined-slip call
-        # (the fused one if the tyre has it, else the readable one), geometry and steer gains
+        # state indices of the wheel's spin and slip angle, the tyre, its pure-slip Fy and
+        # combined-slip calls (the fused ones if the tyre has them, else the readable ones),
+        # geometry and steer gains
         wheels = []
         for i in range(4):
             tyre = self.tyres[i]
+            pure_fy = getattr(tyre, 'fy0_fused', None) or tyre.fy0
             combined = getattr(tyre, 'combined_fused', None) or getattr(tyre, 'combined', None)
-            wheels.append((i, OMEGA[i], ALPHA[i], tyre, combined, self.x_pos[i], self.y_pos[i],
+            wheels.append((i, OMEGA[i], ALPHA[i], tyre, pure_fy, combined,
+                           self.x_pos[i], self.y_pos[i],
                            self.c_sigma[i], 1.0 / self.sigma[i], self.roll_steer[i],
                            self.compliance[i], i < 2))
         self._wheels = tuple(wheels)
@@ -348,8 +351,8 @@ class VehicleModel:
         dx = [0.0] * N_STATES
         if out is not None:
             per_wheel = []
-        for (i, i_omega, i_alpha, tyre, tyre_combined, xi, yi, c_sigma, inv_sigma, roll_steer,
-             c_i, front) in self._wheels:
+        for (i, i_omega, i_alpha, tyre, tyre_fy0, tyre_combined, xi, yi, c_sigma, inv_sigma,
+             roll_steer, c_i, front) in self._wheels:
             fzi = fz[i]
             alpha = x[i_alpha]
             # wheel-centre velocity in body axes
@@ -358,7 +361,7 @@ class VehicleModel:
             # roll and compliance steer (eq. 4); the compliance follows the pure-slip lateral
             # force at the transient slip angle, a state, so there is no algebraic loop
             if combined:
-                fy0 = tyre.fy0(alpha, fzi) if c_i != 0.0 else 0.0
+                fy0 = tyre_fy0(alpha, fzi) if c_i != 0.0 else 0.0   # Tyre.fy0, fused
             else:
                 fy0, mz = tyre.fy0_mz0(alpha, fzi)
             steer = c_i * fy0 + roll_steer * phi

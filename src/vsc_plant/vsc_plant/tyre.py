@@ -560,7 +560,7 @@ class Tyre:
 
         The plant's hot path (16 calls per RK4 step): :meth:`_lateral`, :meth:`_aligning` and
         :func:`_magic` written out in one body, which saves a third of the cost of the two
-        separate calls. ``test_fused_pure_slip_call_equals_the_separate_curves`` holds it
+        separate calls. ``test_fused_pure_slip_calls_equal_the_separate_curves`` holds it
         equal to them, bit for bit.
         """
         fz_kn = fz * KN_PER_N
@@ -589,6 +589,28 @@ class Tyre:
         e = ((self._ezp2 * fz_kn + self._ezp1) * fz_kn + self._ezp0 if x >= 0.0
              else (self._ezn2 * fz_kn + self._ezn1) * fz_kn + self._ezn0)
         return fy, d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + (self._svz1 * fz_kn + self._svz0)
+
+    def fy0_fused(self, alpha: float, fz: float) -> float:
+        """:meth:`fy0` in one body (the Fy half of :meth:`fy0_mz0`), bit for bit.
+
+        The plant's hot path with ``longitudinal_model='combined'`` and compliance steer (16
+        calls per RK4 step, for the force that deflects the suspension): :meth:`fy0` calls
+        :meth:`_lateral` and :func:`_magic`, this is the same computation without the two calls
+        and the factor tuple. ``test_fused_pure_slip_calls_equal_the_separate_curves`` holds it
+        equal to :meth:`fy0`.
+        """
+        fz_kn = fz * KN_PER_N
+        if fz_kn <= 0.0:
+            return 0.0
+        c = self._cy
+        d = fz_kn * (self._dy2 * fz_kn + self._dy1)
+        cd = c * d
+        if cd == 0.0:
+            return self._svy1 * fz_kn + self._svy0
+        x = alpha * DEG_PER_RAD + (self._shy1 * fz_kn + self._shy0)
+        bx = self._ky * _sin(2.0 * _atan(fz_kn * self._inv_a4)) / cd * x
+        e = (self._eyp1 * fz_kn + self._eyp0) if x >= 0.0 else (self._eyn1 * fz_kn + self._eyn0)
+        return d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + (self._svy1 * fz_kn + self._svy0)
 
     def fx0(self, kappa: float, fz: float) -> float:
         """Pure longitudinal force [N] at slip ratio ``kappa`` (fraction, negative braking,
