@@ -140,16 +140,37 @@ def test_the_compiled_plant_step_gives_the_same_run(paper_run, tmp_path, domain_
     assert read_run_parameters(bag2)['plant']['backend'] == 'numba'
 
 
-def test_a_used_bag_folder_is_refused_before_the_run(tmp_path, domain_id, capsys):
+def test_a_used_bag_folder_is_refused_before_the_run(tmp_path, domain_id, capfd):
+    """Status 2 and the reason, nothing overwritten, and no node built (none logs)."""
     from vsc_bringup.run import main
     used = tmp_path / 'used'
     used.mkdir()
     (used / 'something.txt').write_text('earlier run')
     assert main(['--duration', '0.1', '--bag', str(used), '--progress', '0',
                  '--domain-id', str(domain_id)]) == 2
-    err = capsys.readouterr().err
+    err = capfd.readouterr().err
     assert 'not empty' in err and str(used) in err
+    assert '[plant]' not in err and '[controller]' not in err, err
     assert (used / 'something.txt').read_text() == 'earlier run'     # nothing overwritten
+
+
+@pytest.mark.parametrize('processes', [False, True], ids=['one_process', 'processes'])
+def test_a_parameter_name_no_node_declares_is_refused_before_the_run(tmp_path, domain_id,
+                                                                     capsys, processes):
+    """ROS ignores a value for an undeclared name; vsc_run refuses it (status 2, the name
+    said), in both modes, before a bag is made or a node process started. A name that one
+    of the nodes declares is fine."""
+    from vsc_bringup.run import main
+    bag = tmp_path / 'typo'
+    mode = ['--processes'] if processes else []
+    assert main(['--duration', '0.1', '--bag', str(bag), '--progress', '0', *mode,
+                 '--domain-id', str(domain_id),
+                 '--ros-args', '-p', 'lyapunov.dr:=2.0e5', '-p', 'lyapunov.d_r:=2.0e5']) == 2
+    err = capsys.readouterr().err
+    assert 'no node declares the parameter(s) lyapunov.dr (' in err, err
+    assert not bag.exists()
+    assert main(['--duration', '0.1', '--bag', str(bag), '--progress', '0', *mode,
+                 '--domain-id', str(domain_id), '--ros-args', '-p', 'lyapunov.d_r:=2.0e5']) == 0
 
 
 @pytest.mark.parametrize('sig, group', [('SIGINT', False), ('SIGTERM', False),

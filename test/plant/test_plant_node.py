@@ -227,3 +227,63 @@ def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):
         assert plant.rejected == 2
     finally:
         plant.destroy_node()
+
+
+def test_names_the_node_does_not_declare_are_found_and_warned_about(domain_id, tmp_path, capfd):
+    """ROS ignores a value for a name nobody declares; the stack names it (a misspelt gain
+    would otherwise keep its default without a word). Both ways rcl passes values are seen:
+    -p, and a parameter file for /** and for the node's own name."""
+    import rclpy
+
+    from vsc_plant.ros_common import undeclared_overrides, unknown_parameter_names, warn_undeclared
+    from vsc_controller.node import ControllerNode
+    params_file = tmp_path / 'p.yaml'
+    params_file.write_text('/**:\n  ros__parameters:\n    steer.amplitud: 1.0\n'
+                           'plant:\n  ros__parameters:\n    vehicle.mas: 1500.0\n'
+                           '    lyapunov.d_r: 2.0e+5\n')
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id, args=[
+        '--ros-args', '-p', 'nosuch:=1', '-p', 'dt:=0.001', '--params-file', str(params_file)])
+    nodes = []
+    try:
+        plant = PlantNode(context=ctx, parameter_overrides=params(autostart=False, typo_here=2))
+        nodes.append(plant)
+        controller = ControllerNode(context=ctx)
+        nodes.append(controller)
+        # declared names (dt, autostart) are not listed; lyapunov.d_r is the controller's name,
+        # but in this file it is given to the plant only
+        assert undeclared_overrides(plant) == ['lyapunov.d_r', 'nosuch', 'steer.amplitud',
+                                               'typo_here', 'vehicle.mas']
+        # -p and /** go to every node, a file's entry for 'plant' only to the plant; dt is the
+        # plant's name, not the controller's
+        assert undeclared_overrides(controller) == ['dt', 'nosuch', 'steer.amplitud']
+        assert unknown_parameter_names(nodes) == ['lyapunov.d_r', 'nosuch', 'steer.amplitud',
+                                                  'typo_here', 'vehicle.mas']
+        capfd.readouterr()
+        assert warn_undeclared(plant) == undeclared_overrides(plant)
+        err = capfd.readouterr().err
+        assert "not declared by node 'plant'" in err and 'vehicle.mas' in err, err
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_a_name_given_to_all_nodes_is_known_if_one_declares_it(domain_id):
+    import rclpy
+
+    from vsc_controller.node import ControllerNode
+    from vsc_plant.ros_common import unknown_parameter_names
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id,
+               args=['--ros-args', '-p', 'lyapunov.d_r:=2.0e5', '-p', 'vehicle.mass:=1225.888'])
+    nodes = []
+    try:
+        nodes.append(PlantNode(context=ctx, parameter_overrides=params(autostart=False)))
+        nodes.append(ControllerNode(context=ctx))
+        assert unknown_parameter_names(nodes) == []
+        assert unknown_parameter_names(nodes[:1]) == ['lyapunov.d_r']   # the plant alone
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)

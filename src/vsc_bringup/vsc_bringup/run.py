@@ -37,7 +37,8 @@ from rclpy.executors import ExternalShutdownException
 from vsc_bringup.dds import local_environment
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.sim import BACKENDS
-from vsc_plant.ros_common import StopOnSignals, make_executor, spin_until_done
+from vsc_plant.ros_common import (NAMES_CHECKED_ENV, StopOnSignals, make_executor,
+                                  spin_until_done, unknown_parameter_names)
 
 EXECUTORS = ('events', 'single')
 CONTROLLERS = ('lyapunov', 'pi', 'none')
@@ -193,6 +194,7 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         nodes.append(plant)
         nodes.append(ControllerNode(context=context))
         nodes.append(AllocatorNode(context=context))
+        refuse_unknown_names(nodes)
         params = {n.get_name(): _node_parameters(n) for n in nodes}
         recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
                             compression=compression, writer=bag_writer)
@@ -233,6 +235,40 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
             n.destroy_node()
         rclpy.try_shutdown(context=context)
     return result
+
+
+def refuse_unknown_names(nodes: Sequence[rclpy.node.Node]) -> None:
+    """Raise ParameterError for parameter names given to the nodes that none of them
+    declares (ROS itself ignores them: a misspelt gain would silently keep its default)."""
+    unknown = unknown_parameter_names(nodes)
+    if unknown:
+        raise ParameterError(
+            f"no node declares the parameter(s) {', '.join(unknown)} (misspelt? the names are "
+            "those of the README's parameter tables)")
+
+
+def check_nodes(ros_args: list[str], domain_id: int | None) -> None:
+    """Build the three nodes once with ``ros_args`` in a private context and destroy them:
+    what ``--processes`` does before it starts any process, so that a refused value or a name
+    no node declares ends ``vsc_run`` with status 2 as in one process."""
+    from vsc_allocator.node import AllocatorNode
+    from vsc_controller.node import ControllerNode
+    from vsc_plant.node import PlantNode
+
+    context = rclpy.context.Context()
+    rclpy.init(args=ros_args, context=context,
+               **({'domain_id': domain_id} if domain_id is not None else {}))
+    nodes: list[rclpy.node.Node] = []
+    try:
+        nodes.append(PlantNode(context=context, parameter_overrides=[
+            rclpy.parameter.Parameter('autostart', value=False)]))
+        nodes.append(ControllerNode(context=context))
+        nodes.append(AllocatorNode(context=context))
+        refuse_unknown_names(nodes)
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 def _loop_wall_time(recorder) -> float:
@@ -304,8 +340,10 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     from vsc_bringup.recorder import Recorder
     from vsc_plant import interface as itf
 
+    check_nodes(ros_args, domain_id)
     env = local_environment(dict(os.environ))
     env['VSC_EXECUTOR'] = executor
+    env[NAMES_CHECKED_ENV] = '1'      # checked above, against all three nodes
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     result = RunResult(bag=bag, ros_args=ros_args)
@@ -521,6 +559,8 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     scenario = scenario_path(args.scenario)
     ros_args = ros_arguments(scenario, overrides_from_flags(args), extra)
     bag = args.bag or default_bag_dir(args.scenario, args)
+    from vsc_bringup.bag.writer import check_bag_folder
+    check_bag_folder(bag)             # refused before any node is built
     writer = args.bag_writer
     if args.processes:
         return run_processes(ros_args, bag, progress_s=args.progress, domain_id=args.domain_id,

@@ -309,11 +309,58 @@ class StopOnSignals:
             signal.signal(sig, handler)
 
 
+#: Set (to anything) in a node process's environment when the program that started it has
+#: checked the parameter names against all the nodes it runs (``vsc_run --processes``): the
+#: node then does not warn about names meant for another node.
+NAMES_CHECKED_ENV = 'VSC_PARAMETER_NAMES_CHECKED'
+
+
+def _given_names(node: Node) -> list[str]:
+    """Names given to ``node`` as parameters: ``-p``, ``--params-file`` entries for its name or
+    ``/**``, and its constructor's overrides. rclpy 7.1.6 has no public accessor for what rcl
+    resolved; ``Node._parameter_overrides`` is where rclpy keeps it for its own
+    ``declare_parameter`` (``test_plant_node`` fails if that changes)."""
+    return list(getattr(node, '_parameter_overrides', {}))
+
+
+def undeclared_overrides(node: Node) -> list[str]:
+    """Names given to ``node`` as parameters that it does not declare, sorted.
+
+    rcl hands such values to the node, and ROS ignores them without a word: a misspelt
+    ``lyapunov.dr`` would leave ``lyapunov.d_r`` at its default.
+    """
+    return sorted(name for name in _given_names(node) if not node.has_parameter(name))
+
+
+def unknown_parameter_names(nodes: Iterable[Node]) -> list[str]:
+    """Names that were given to some of ``nodes`` and that none of the nodes given them
+    declares, sorted: for a program that runs several nodes with one set of arguments, where
+    a name meant for one node is given to all of them."""
+    given: dict[str, list[Node]] = {}
+    for node in nodes:
+        for name in _given_names(node):
+            given.setdefault(name, []).append(node)
+    return sorted(name for name, to in given.items() if not any(n.has_parameter(name) for n in to))
+
+
+def warn_undeclared(node: Node) -> list[str]:
+    """Log the names :func:`undeclared_overrides` finds (a warning: in a parameter file
+    shared by several nodes they may be meant for another node); returns them."""
+    names = undeclared_overrides(node)
+    if names:
+        node.get_logger().warning(
+            f"parameter(s) not declared by node '{node.get_name()}', ignored: "
+            f"{', '.join(names)} (misspelt, or meant for another node?)")
+    return names
+
+
 def main_for(node_class: type, args: Sequence[str] | None = None,
              executor_kind: str | None = None) -> int:
     """Run one node as a program: the body of each package's console script.
 
-    Exit status: 0 after a normal end or a signal, 2 when a parameter was refused.
+    Exit status: 0 after a normal end or a signal, 2 when a parameter was refused. A name
+    the node does not declare is logged as a warning (:func:`warn_undeclared`), unless
+    :data:`NAMES_CHECKED_ENV` says the caller has checked the names.
     The node may expose ``done`` (a Future) to end by itself, e.g. after ``duration``.
     The executor is ``events`` unless ``executor_kind`` or the environment variable
     ``VSC_EXECUTOR`` (``events`` or ``single``) says otherwise.
@@ -330,6 +377,8 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
     status = 0
     try:
         node = node_class()
+        if not os.environ.get(NAMES_CHECKED_ENV):
+            warn_undeclared(node)
         executor = make_executor(kind=executor_kind)
         executor.add_node(node)
         with StopOnSignals(on_signal=getattr(node, 'request_stop', None)) as stop:

@@ -58,6 +58,8 @@ ROSBAG2_VERSION = 9
 ROS_DISTRO = 'jazzy'
 STORAGE_IDENTIFIER = 'mcap'
 DEFAULT_CHUNK_SIZE = 768 * 1024
+#: Free disk space a new bag needs at its start (BagWriter refuses to begin with less).
+DEFAULT_MIN_FREE_BYTES = 16 * 1024 * 1024
 #: Name of the metadata record that stores how a run was made (parameters, version).
 RUN_METADATA_NAME = 'vsc_run'
 _NS = 1_000_000_000
@@ -275,6 +277,30 @@ def _existing_ancestor(path: Path) -> Path:
     return Path('/')
 
 
+def check_bag_folder(path: Path | str, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES) -> None:
+    """Raise :class:`BagFolderError` if ``path`` cannot take a new bag: it exists and is not an
+    empty folder, or its disk has less than ``min_free_bytes`` free. :class:`BagWriter` checks
+    this when it opens; a program can call it before it starts anything else."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise BagFolderError(f'bag folder {path} exists and is not a folder')
+    if path.is_dir():
+        try:
+            entries = sorted(p.name for p in path.iterdir())
+        except OSError as err:
+            raise BagFolderError(f'bag folder {path} cannot be read: {err}') from err
+        if entries:
+            shown = ', '.join(entries[:5]) + (', ...' if len(entries) > 5 else '')
+            raise BagFolderError(
+                f'bag folder {path} exists and is not empty ({shown}); '
+                'refusing to overwrite or mix runs: choose a new folder')
+    free = shutil.disk_usage(_existing_ancestor(path)).free
+    if free < min_free_bytes:
+        raise BagFolderError(
+            f'only {free / 2**20:.1f} MiB free for bag folder {path} '
+            f'(at least {min_free_bytes / 2**20:.1f} MiB required): disk full?')
+
+
 # ---------------------------------------------------------------------------------- writer
 
 class BagWriter:
@@ -296,7 +322,7 @@ class BagWriter:
     """
 
     def __init__(self, path: Path | str, *, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 flush_period_s: float = 1.0, min_free_bytes: int = 16 * 1024 * 1024,
+                 flush_period_s: float = 1.0, min_free_bytes: int = DEFAULT_MIN_FREE_BYTES,
                  custom_data: Mapping[str, str] | None = None,
                  on_flush: Callable[[int], None] | None = None,
                  compression: str = 'none') -> None:
@@ -340,23 +366,7 @@ class BagWriter:
 
     def _open(self, min_free_bytes: int) -> Any:
         path = self.path
-        if path.exists() and not path.is_dir():
-            raise BagFolderError(f'bag folder {path} exists and is not a folder')
-        if path.is_dir():
-            try:
-                entries = sorted(p.name for p in path.iterdir())
-            except OSError as err:
-                raise BagFolderError(f'bag folder {path} cannot be read: {err}') from err
-            if entries:
-                shown = ', '.join(entries[:5]) + (', ...' if len(entries) > 5 else '')
-                raise BagFolderError(
-                    f'bag folder {path} exists and is not empty ({shown}); '
-                    'refusing to overwrite or mix runs: choose a new folder')
-        free = shutil.disk_usage(_existing_ancestor(path)).free
-        if free < min_free_bytes:
-            raise BagFolderError(
-                f'only {free / 2**20:.1f} MiB free for bag folder {path} '
-                f'(at least {min_free_bytes / 2**20:.1f} MiB required): disk full?')
+        check_bag_folder(path, min_free_bytes)
         try:
             path.mkdir(parents=True, exist_ok=True)
             stream = open(self.file_path, 'xb')  # noqa: SIM115 - closed in close()
