@@ -101,6 +101,9 @@ m' (l/L) h_rc a_y + m_u h_u a_y) / t. The roll-stiffness part follows the roll s
 acceleration parts use the body accelerations of the previous step, held over the step
 (a lag of one step, 1 ms by default, far below the pitch and heave time constants of about
 0.1 s that an 8-DOF model leaves out; it avoids an algebraic loop between loads and forces).
+This lag, and the inputs held over the step, make the step first order overall: at 1 ms the
+yaw rate of the paper's step is within 0.2 % of its peak of a 1/16 ms run, and halving dt
+halves the error (README "Accuracy of the step"; test_model.py).
 """
 from __future__ import annotations
 

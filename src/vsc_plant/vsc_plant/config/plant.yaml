@@ -6,7 +6,7 @@
 /**:
   ros__parameters:
     mode: lockstep              # wait for the brake torque answering each state
-    dt: 0.001                   # s, RK4 step (issue 2: 1 ms default; see README "Accuracy")
+    dt: 0.001                   # s, RK4 step (issue 2: 1 ms default; see README "Accuracy of the step")
     control_period: 0.001       # s, published state period = the controller's sample time
     duration: 10.0              # s of simulation time, then the node ends (0 = until stopped)
     lockstep_timeout: 1.0       # s (wall), then zero torque and a counted miss
