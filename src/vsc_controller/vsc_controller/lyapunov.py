@@ -22,7 +22,10 @@ Adaptation (eq. 22), with Gamma the adaptation GAIN:
 
 The paper writes Gamma^-1 H^T x~ and gives Gamma = diag(10e9, 10e9); with Gamma^-1 = 1e-10
 the estimates would not move in a lifetime (NOTES section 3), so the printed number can only
-be the gain. With that convention the Lyapunov function is
+be the gain. The ``paper`` preset reads 10e9 as 1e10 (MATLAB's e-notation) and the printed
+D = diag(10e6, 10e6) as 1e6, as NOTES does; read alike they would be (1e9, 1e6) or
+(1e10, 1e7), and D = 1e7 makes the 1 kHz loop with one sample of delay unstable
+(:func:`vsc_controller.tuning.loop_damping`: spectral radius 2.54). With that convention the Lyapunov function is
 
     V = 1/2 x~^T A x~ + 1/2 p~^T Gamma^-1 p~                 (eq. 10 without its integral)
 
@@ -108,7 +111,9 @@ from vsc_controller.design_model import DesignModel, matrix_B, regressor
 from vsc_controller.reference import ReferenceParams, desired_yaw_rate
 
 _P = ParamSpec
-_GAIN_UNIT = 'N/(m rad^2)'   # p^_dot [N/(rad s)] per H^T x~ [m rad/s]; Gamma^-1 p~^2 is in J
+# p^_dot [N/(rad s)] per H^T x~ [m/s], radians counted as 1: H's rows give rad m/s (the v
+# row) and m rad^2/s (the yaw row); Gamma^-1 p~^2 is in J
+_GAIN_UNIT = 'N/m'
 _STIFF = 'N/rad'
 #: Specs of the Lyapunov controller's parameters (ROS parameters ``lyapunov.<name>``).
 #: Defaults are the ``tuned`` preset.

@@ -42,7 +42,7 @@ peak on two consecutive samples), no estimate reaches its upper projection bound
 makes neither the RMS yaw-rate error (after 0.5 s) nor the peak |Ur| more than 1.5 times
 worse than the same run with Gamma = 0. Result at D22 = 1e5 (pass counts of the 6 runs):
 
-    Gamma [N/(m rad^2)]    1e7   1e8   1e9   1e10
+    Gamma [N/m]            1e7   1e8   1e9   1e10
     passes (of 6)           6     6     4     2
 
 Gamma = 1e9 fails with the 10 ms lag (the estimates run up towards the bounds, the RMS

@@ -20,7 +20,7 @@
     lyapunov:
       d_v: 1.0e+5               # N s/m (multiplies v - v_d = 0: no effect)
       d_r: 1.0e+5               # N m s/rad
-      gamma_f: 1.0e+8           # N/(m rad^2)
+      gamma_f: 1.0e+8           # N/m (radians counted as 1)
       gamma_r: 1.0e+8
       cf0: 0.0                  # N/rad
       cr0: 0.0
