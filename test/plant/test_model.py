@@ -235,27 +235,26 @@ def test_bad_simulation_values_are_refused():
 
 # ---- accuracy of the 1 ms step ----------------------------------------------------------
 
-def _yaw_rate_series(dt, seconds=3.0, every=0.01):
-    """Yaw rate every 10 ms of the paper's step (80 deg at the wheel at 0.5 s, 80 km/h held,
-    brakes on FL and RL), stepped at ``dt``."""
-    sim = make_sim(maneuver='step', amplitude_deg=80.0, dt=dt)
-    sim.set_brake((300.0, 0.0, 150.0, 0.0))
-    per = int(round(every / dt))
-    out = []
-    for _ in range(int(round(seconds / every))):
-        sim.advance(per)
-        out.append(sim.state[R])
-    return out
+def _step_accuracy():
+    """bench/step_accuracy.py, the script behind the README's table."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / 'bench' / 'step_accuracy.py'
+    spec = importlib.util.spec_from_file_location('step_accuracy', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_the_1ms_step_error_is_small_and_first_order():
     """Against a run at 1/16 ms: at 1 ms the yaw rate is within 0.5 % of its peak, and the
     error halves with the step. Held over each step are the inputs and the accelerations
     of the load transfer (a one-step lag): that makes the whole scheme first order, whatever
-    the RK4 inside (README, "Accuracy of the step")."""
-    ref = _yaw_rate_series(0.0625e-3)
+    the RK4 inside (README, "Accuracy of the step"; bench/step_accuracy.py prints the table)."""
+    yaw_rates = _step_accuracy().yaw_rates
+    ref = yaw_rates(0.0625e-3, 'linear')
     peak = max(abs(r) for r in ref)
-    err = {dt: max(abs(a - b) for a, b in zip(_yaw_rate_series(dt), ref))
+    err = {dt: max(abs(a - b) for a, b in zip(yaw_rates(dt, 'linear'), ref))
            for dt in (1e-3, 0.5e-3)}
     assert err[1e-3] < 5e-3 * peak
     assert 1.7 < err[1e-3] / err[0.5e-3] < 2.6      # first order: x2 per halving, not x16
