@@ -4,7 +4,7 @@ Not a timing: the largest yaw-rate error over 3 s of the paper's step (80 deg at
 wheel at 0.5 s, 80 km/h held by the speed keeper, brakes 300 / 150 N m on FL / RL), stepped at
 2, 1, 0.5 and 0.25 ms, against the same run at 1/16 ms, for both longitudinal models; and the
 ratio of successive errors (2 for a first-order scheme, 16 for a fourth-order one).
-Usage: .venv/bin/python bench/step_accuracy.py      (about 15 s)
+Usage: .venv/bin/python bench/step_accuracy.py      (about 7 s)
 """
 from __future__ import annotations
 

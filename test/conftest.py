@@ -86,3 +86,18 @@ def ros_env(domain_id):
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_DOMAIN_ID'] = str(domain_id)
     return env
+
+
+@pytest.fixture
+def bench_module():
+    """Load a script of ``bench/`` as a module: ``bench_module('plant_numpy')``. The tests that
+    hold a benchmark to the stack's own results and messages use it."""
+    import importlib.util
+    bench = Path(__file__).resolve().parents[1] / 'bench'
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(f'bench_{name}', bench / f'{name}.py')
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    return load

@@ -369,16 +369,11 @@ def test_main_closes_the_bag_on_signal(ros_context, ros_env, tmp_path, signum):
     assert os.path.getsize(bag / 'run_0.mcap') > 0
 
 
-def test_the_saturation_benchmark_records_the_stacks_own_messages():
+def test_the_saturation_benchmark_records_the_stacks_own_messages(bench_module):
     """bench/recorder_saturation.py times the recorder with the bytes the nodes publish: one
     message of each per-step topic of the stack, a well-formed message of its type."""
-    import importlib.util
-
     from rclpy.serialization import deserialize_message
-    spec = importlib.util.spec_from_file_location(
-        'bench_recorder_saturation', HERE.parents[1] / 'bench' / 'recorder_saturation.py')
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = bench_module('recorder_saturation')
     messages = bench.step_messages()
     assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS}
     for topic, data in messages.items():

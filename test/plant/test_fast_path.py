@@ -15,9 +15,7 @@ benchmark model (``bench/plant_numpy.py``) is checked here too, to 1e-9.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -29,7 +27,6 @@ from vsc_plant.sim import PlantSim, SimConfig
 from vsc_plant.tyre import Tyre, load_tyre_set
 from vsc_plant.vehicle import load_preset
 
-BENCH = Path(__file__).resolve().parents[2] / 'bench'
 
 # Roll steer and compliance steer are zero in the shipped presets; these switch them on so
 # that their code paths are compared too (values of the usual size: 0.1 deg/kN, 0.1 rad/rad).
@@ -348,17 +345,10 @@ def test_replaced_tyres_without_a_fused_call_still_work():
 # The numpy benchmark model
 # ---------------------------------------------------------------------------------------------
 
-def _load_bench(name: str):
-    spec = importlib.util.spec_from_file_location(f'bench_{name}', BENCH / f'{name}.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.parametrize('model, steer_on', [('combined', False), ('combined', True),
                                              ('linear', True)])
-def test_numpy_model_reproduces_the_python_trajectory(model, steer_on):
-    np_bench = _load_bench('plant_numpy')
+def test_numpy_model_reproduces_the_python_trajectory(model, steer_on, bench_module):
+    np_bench = bench_module('plant_numpy')
     err = np_bench.trajectory_error(model, seconds=0.5,
                                     vehicle_overrides=STEER_ON if steer_on else None)
     assert err <= 1e-9, err

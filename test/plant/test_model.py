@@ -235,23 +235,12 @@ def test_bad_simulation_values_are_refused():
 
 # ---- accuracy of the 1 ms step ----------------------------------------------------------
 
-def _step_accuracy():
-    """bench/step_accuracy.py, the script behind the README's table."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[2] / 'bench' / 'step_accuracy.py'
-    spec = importlib.util.spec_from_file_location('step_accuracy', path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_1ms_step_error_is_small_and_first_order():
+def test_the_1ms_step_error_is_small_and_first_order(bench_module):
     """Against a run at 1/16 ms: at 1 ms the yaw rate is within 0.5 % of its peak, and the
     error halves with the step. Held over each step are the inputs and the accelerations
     of the load transfer (a one-step lag): that makes the whole scheme first order, whatever
     the RK4 inside (README, "Accuracy of the step"; bench/step_accuracy.py prints the table)."""
-    yaw_rates = _step_accuracy().yaw_rates
+    yaw_rates = bench_module('step_accuracy').yaw_rates
     ref = yaw_rates(0.0625e-3, 'linear')
     peak = max(abs(r) for r in ref)
     err = {dt: max(abs(a - b) for a, b in zip(yaw_rates(dt, 'linear'), ref))

@@ -556,10 +556,6 @@ def test_tyre_refuses_sets_in_another_sign_convention(k, changes, channel):
         Tyre(_with(k, **changes))
 
 
-def _same(a: float, b: float) -> bool:
-    return a == b or (math.isnan(a) and math.isnan(b))
-
-
 @pytest.mark.parametrize('changes', [
     {},
     # shifts and curvature asymmetry (none in the shipped set), so every branch is taken
@@ -569,11 +565,11 @@ def _same(a: float, b: float) -> bool:
 def test_fused_pure_slip_calls_equal_the_separate_curves(k, changes):
     """The plant's hot path uses fy0_mz0 (linear longitudinal model) and fy0_fused (the
     compliance steer's force in the combined model); they must be exactly fy0 and mz0, at any
-    load, a lifted wheel and NaN included."""
+    load, a lifted wheel and NaN included (repr: bit for bit, the sign of zero too, and NaN
+    matches NaN)."""
     tyre = Tyre(_with(k, **changes), cornering_scale=1.15, mu=0.7)
     for fz in (0.0, -10.0, 500.0, 2200.0, 3800.0, 7000.0, math.nan):
         for alpha in (-0.5, -0.05, 0.0, 0.01, 0.2, 1.2, math.nan):
             fy, mz = tyre.fy0(alpha, fz), tyre.mz0(alpha, fz)
-            fused_fy, fused_mz = tyre.fy0_mz0(alpha, fz)
-            assert _same(fused_fy, fy) and _same(fused_mz, mz), (fz, alpha)
-            assert _same(tyre.fy0_fused(alpha, fz), fy), (fz, alpha)
+            assert repr(tyre.fy0_mz0(alpha, fz)) == repr((fy, mz)), (fz, alpha)
+            assert repr(tyre.fy0_fused(alpha, fz)) == repr(fy), (fz, alpha)

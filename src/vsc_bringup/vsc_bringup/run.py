@@ -175,10 +175,6 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
                    progress_s: float = 5.0, domain_id: int | None = None,
                    compression: str = 'none', bag_writer: str = 'process') -> RunResult:
     """Build plant, controller, allocator and recorder in this process; spin to the end."""
-    from vsc_allocator.node import AllocatorNode
-    from vsc_controller.node import ControllerNode
-    from vsc_plant.node import PlantNode
-
     from vsc_bringup.recorder import Recorder
 
     result = RunResult(bag=bag, ros_args=ros_args)
@@ -188,13 +184,8 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
     nodes: list[rclpy.node.Node] = []
     recorder = None
     try:
-        plant = PlantNode(context=context, parameter_overrides=[
-            rclpy.parameter.Parameter('autostart', value=False),
-            rclpy.parameter.Parameter('expected_subscribers', value=3)])
-        nodes.append(plant)
-        nodes.append(ControllerNode(context=context))
-        nodes.append(AllocatorNode(context=context))
-        refuse_unknown_names(nodes)
+        build_nodes(context, nodes, expected_subscribers=3)
+        plant = nodes[0]
         params = {n.get_name(): _node_parameters(n) for n in nodes}
         recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
                             compression=compression, writer=bag_writer)
@@ -237,9 +228,22 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
     return result
 
 
-def refuse_unknown_names(nodes: Sequence[rclpy.node.Node]) -> None:
-    """Raise ParameterError for parameter names given to the nodes that none of them
-    declares (ROS itself ignores them: a misspelt gain would silently keep its default)."""
+def build_nodes(context, nodes: list, *, expected_subscribers: int | None = None) -> None:
+    """Append plant (not started), controller and allocator, built in ``context``, to
+    ``nodes`` (so that the caller destroys what was built if one is refused); then raise
+    ParameterError for parameter names given to them that none of them declares (ROS itself
+    ignores them: a misspelt gain would silently keep its default)."""
+    from vsc_allocator.node import AllocatorNode
+    from vsc_controller.node import ControllerNode
+    from vsc_plant.node import PlantNode
+
+    overrides = [rclpy.parameter.Parameter('autostart', value=False)]
+    if expected_subscribers is not None:
+        overrides.append(rclpy.parameter.Parameter('expected_subscribers',
+                                                   value=expected_subscribers))
+    nodes.append(PlantNode(context=context, parameter_overrides=overrides))
+    nodes.append(ControllerNode(context=context))
+    nodes.append(AllocatorNode(context=context))
     unknown = unknown_parameter_names(nodes)
     if unknown:
         raise ParameterError(
@@ -251,20 +255,12 @@ def check_nodes(ros_args: list[str], domain_id: int | None) -> None:
     """Build the three nodes once with ``ros_args`` in a private context and destroy them:
     what ``--processes`` does before it starts any process, so that a refused value or a name
     no node declares ends ``vsc_run`` with status 2 as in one process."""
-    from vsc_allocator.node import AllocatorNode
-    from vsc_controller.node import ControllerNode
-    from vsc_plant.node import PlantNode
-
     context = rclpy.context.Context()
     rclpy.init(args=ros_args, context=context,
                **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes: list[rclpy.node.Node] = []
     try:
-        nodes.append(PlantNode(context=context, parameter_overrides=[
-            rclpy.parameter.Parameter('autostart', value=False)]))
-        nodes.append(ControllerNode(context=context))
-        nodes.append(AllocatorNode(context=context))
-        refuse_unknown_names(nodes)
+        build_nodes(context, nodes)
     finally:
         for n in nodes:
             n.destroy_node()
