@@ -32,7 +32,7 @@ MIN_AWAY = 0.5 * AWAY  # s (sim) that such an outage lasts at least (see the rea
 
 
 class Lines:
-    """Collect a child's stderr lines in a thread; wait for a pattern."""
+    """Collect a child's output lines (one pipe) in a thread; wait for a pattern."""
 
     def __init__(self, stream) -> None:
         self.lines: list[str] = []
@@ -42,6 +42,11 @@ class Lines:
     def _read(self, stream) -> None:
         for line in stream:
             self.lines.append(line.rstrip('\n'))
+
+    def text(self, timeout: float = 10.0) -> str:
+        """Everything the pipe gave, once it has closed (the child has ended)."""
+        self._thread.join(timeout)
+        return '\n'.join(self.lines)
 
     def wait(self, needle: str, timeout: float = 60.0, after: int = -1) -> int:
         """Index of the first line after line ``after`` that contains ``needle``."""
@@ -67,6 +72,14 @@ def _wait_states(lines: Lines, n: float) -> None:
     i = lines.wait('states recorded')
     while int(lines.lines[i].split()[0]) < n:
         i = lines.wait('states recorded', after=i)
+
+
+def _ended(proc: subprocess.Popen, stdout: Lines, timeout: float) -> str:
+    """Wait for vsc_run to end; its standard output. Not ``communicate()``: that reads the
+    standard error too, the pipe the test's Lines thread reads (two readers of one pipe, and
+    the file closed under the thread)."""
+    proc.wait(timeout=timeout)
+    return stdout.text()
 
 
 def _stop(proc: subprocess.Popen, restarted: list[subprocess.Popen]) -> None:
@@ -113,7 +126,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
          '--control-period', str(PERIOD), '--duration', str(DURATION), '--bag', str(bag),
          '--progress', '0.5', '--domain-id', ros_env['ROS_DOMAIN_ID']],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = Lines(proc.stderr)
+    lines, stdout = Lines(proc.stderr), Lines(proc.stdout)
     restarted: list[subprocess.Popen] = []
     try:
         pids = {}
@@ -126,7 +139,7 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
         time.sleep(1.0)
         restarted.append(_kill_and_restart('allocator', lines, pids['allocator'], ros_env,
                                            away=AWAY, back='[plant]: brake torque resumed'))
-        out, _ = proc.communicate(timeout=120)
+        out = _ended(proc, stdout, timeout=120)
     finally:
         _stop(proc, restarted)
     log = out + '\n'.join(lines.lines)
@@ -184,7 +197,7 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
          str(PERIOD), '--duration', '0', '--bag', str(bag), '--progress', '0.5',
          '--domain-id', ros_env['ROS_DOMAIN_ID'], '--ros-args', '-p', 'lockstep_timeout:=0.02'],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = Lines(proc.stderr)
+    lines, stdout = Lines(proc.stderr), Lines(proc.stdout)
     restarted: list[subprocess.Popen] = []
     try:
         pid = int(lines.lines[lines.wait('started controller (pid')].split('(pid ')[1].rstrip(')'))
@@ -197,7 +210,7 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
         while _wrenches(lines.lines[i]) < first + 1.0 / PERIOD:
             i = lines.wait('states recorded', after=i)
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        out = _ended(proc, stdout, timeout=60)
     finally:
         _stop(proc, restarted)
     log = out + '\n'.join(lines.lines)
