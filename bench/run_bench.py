@@ -209,6 +209,14 @@ def main() -> int:
         p99 = percentile(lat, 99)
         row(f'4. realtime 1 kHz {seconds:.0f} s: states without answer in time', '0',
             rr.late_answers, 'steps', rr.late_answers == 0)
+        # a late tick makes rcl's timer drop the ticks due meanwhile: the plant integrates
+        # their periods but does not publish their states (max_catch_up), so these states are
+        # lost to the controller; periods beyond max_catch_up are lost to the simulation too
+        row('4. realtime 1 kHz: ticks dropped, their states not published', '0',
+            rr.skipped_ticks, 'ticks', rr.skipped_ticks == 0)
+        row('4. realtime 1 kHz: simulation time behind the wall clock at the end', '0',
+            rr.lost_periods * 1e-3, 's', rr.lost_periods == 0,
+            f'{rr.lost_periods} periods not integrated')
         row('4. realtime 1 kHz: loop latency p50', 'info', percentile(lat, 50), 'ms', None)
         row('4. realtime 1 kHz: loop latency p99', '< 1', p99, 'ms', p99 < 1.0)
         rp, _ = loop(tmp, 'realtime_proc', seconds, '--mode', 'realtime', '--processes')
@@ -216,6 +224,9 @@ def main() -> int:
         plant = plant_diagnostics(tmp / 'realtime_proc')
         row(f'4. realtime 1 kHz {seconds:.0f} s, 3 processes: states without answer in time',
             'info', float(plant.get('late_answers', 'nan')), 'steps', None)
+        row('4. realtime 1 kHz, 3 processes: ticks dropped, their states not published', 'info',
+            float(plant.get('skipped_ticks', 'nan')), 'ticks', None,
+            f"{plant.get('lost_periods', '?')} periods not integrated")
         row('4. realtime 1 kHz, 3 processes: loop latency p99, last 1000 answers', 'info',
             float(plant.get('latency_p99_ms', 'nan')), 'ms', None,
             f"p50 {plant.get('latency_p50_ms', '?')} ms")

@@ -28,6 +28,7 @@ from bagcheck import check_mcap  # noqa: E402
 from vsc_bringup.bag import BagFolderError  # noqa: E402
 from vsc_bringup.bag.reader import read_run_parameters, read_with_rosbags  # noqa: E402
 from vsc_bringup.bag.recover import recover  # noqa: E402
+from vsc_bringup.bag.writer import header_stamp_ns  # noqa: E402
 from vsc_bringup.recorder import DEFAULT_TOPICS, Recorder, message_class  # noqa: E402
 from vsc_plant import interface  # noqa: E402
 from vsc_plant.ros_common import STREAM_QOS, make_executor  # noqa: E402
@@ -169,6 +170,7 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
             taken += recorder.poll()
         assert taken == 5 and recorder.poll() == 0
         assert recorder.source_time_span(interface.CLOCK) is None     # not recorded at all
+        assert recorder.end_messages(interface.CLOCK) is None
         for i in range(5, 8):
             time.sleep(0.005)          # a source timestamp tells its message from the others'
             wall[i] = publish_timed(pub, stamped('nav_msgs/msg/Odometry', i)[0])
@@ -185,6 +187,9 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
     first, last = recorder.source_time_span(interface.ODOM)
     assert wall[0][0] <= first <= wall[0][1]
     assert wall[7][0] <= last <= wall[7][1]
+    # and so are the messages kept: the first and the last, as bytes
+    ends = recorder.end_messages(interface.ODOM)
+    assert [header_stamp_ns(m) for m in ends] == [T0_NS, T0_NS + 7_000_000]
     got = read_with_rosbags(tmp_path / 'run')[interface.ODOM]
     assert [value('nav_msgs/msg/Odometry', m) for _, m in got] == [float(i) for i in range(8)]
 

@@ -105,12 +105,15 @@ def test_lockstep_is_deterministic(paper_run, tmp_path, domain_id):
 
 
 def test_processes_give_the_same_result(paper_run, tmp_path, domain_id):
-    _, bag = paper_run
+    paper, bag = paper_run
     result, bag2 = run(tmp_path, 'processes', domain_id, '--processes')
     assert result.ok, result.summary()
     assert plant_states(bag2) == plant_states(bag)
     # the loop's own time leaves out starting the three processes (a second or more)
     assert 0.0 < result.loop_wall_time < result.wall_time
+    # simulated time and periods as the one-process run counts them (from the /clock stamps)
+    assert (result.sim_time, result.periods) == (pytest.approx(paper.sim_time, abs=1e-9),
+                                                 paper.periods)
     stored = read_run_parameters(bag2)         # fetched from the nodes' parameter services
     assert stored['plant']['duration'] == DURATION
     assert stored['controller']['controller.type'] == 'lyapunov'
@@ -119,16 +122,37 @@ def test_processes_give_the_same_result(paper_run, tmp_path, domain_id):
 
 def test_the_loop_is_timed_from_its_first_state_to_its_last(paper_run, tmp_path, domain_id):
     """RunResult.loop_wall_time: lockstep, it lies within the run's wall time; in real time,
-    the plant's 1 ms timer cannot publish 500 periods in much less than 0.5 s (its ticks are
-    due at fixed times; only the first may come late and shorten the span), and the figure is
-    wall seconds: not nanoseconds, not ten times the duration."""
+    the plant's 1 ms timer publishes 500 periods in 0.5 s of wall time (its ticks are due at
+    fixed times, and a late one integrates the periods missed), more only by the periods it
+    reports lost, and the figure is wall seconds: not nanoseconds, not ten times the
+    duration."""
     result, _ = paper_run
     assert 0.0 < result.loop_wall_time <= result.wall_time
     assert result.real_time_factor == result.sim_time / result.loop_wall_time
     rt, _ = run(tmp_path, 'realtime', domain_id, '--mode', 'realtime', '--duration', '0.5')
     assert rt.ok, rt.summary()
     assert rt.periods == 500
-    assert 0.45 <= rt.loop_wall_time < 5.0, rt.summary()
+    assert abs(rt.loop_wall_time - 0.5 - 1e-3 * rt.lost_periods) < 0.1, rt.summary()
+    assert f'real time: {rt.late_answers} late answers, {rt.skipped_ticks} skipped ticks, ' \
+        f'{rt.lost_periods} lost periods' in rt.summary()
+
+
+def test_simulated_time_is_taken_from_the_clock_stamps_not_their_count():
+    """--processes: the run's simulated time is the span of the first and last /clock
+    recorded, whatever came between (real time publishes only the newest state of a late
+    tick's periods)."""
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from vsc_bringup.run import simulated_span
+
+    def clock(sec, nanosec):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = sec, nanosec
+        return serialize_message(msg)
+    assert simulated_span((clock(0, 0), clock(2, 500_000_000)), 0.001) == (2.5, 2500)
+    assert simulated_span((clock(1, 0), clock(3, 0)), 0.002) == (2.0, 1000)
+    assert simulated_span(None, 0.001) == (0.0, 0)
+    assert simulated_span((b'', clock(1, 0)), 0.001) == (0.0, 0)     # not a stamp
 
 
 def test_the_compiled_plant_step_gives_the_same_run(paper_run, tmp_path, domain_id):

@@ -46,16 +46,24 @@ class Recorder(Node):
 
 
 class FakeAllocator(Node):
-    """Answers each odometry message with a brake torque stamped like it (skips some)."""
+    """Answers each odometry message with a brake torque stamped like it (skips some).
 
-    def __init__(self, context, skip=()):
+    ``stall`` = (n, seconds): after answering the n-th state, block the executor thread for
+    that long, as a stalled machine would. ``arrivals`` keeps (stamp [ns], steady time [s])
+    of every state.
+    """
+
+    def __init__(self, context, skip=(), stall=None):
         super().__init__('fake_allocator', context=context)
         self.pub = self.create_publisher(JointState, itf.BRAKE_TORQUE, STREAM_QOS)
         self.create_subscription(Odometry, itf.ODOM, self.on_odom, STREAM_QOS)
         self.skip = set(skip)
+        self.stall = stall
         self.seen = 0
+        self.arrivals = []
 
     def on_odom(self, msg):
+        self.arrivals.append((stamp_ns(msg.header.stamp), time.monotonic()))
         self.seen += 1
         if self.seen in self.skip:
             return
@@ -64,6 +72,8 @@ class FakeAllocator(Node):
         out.name = list(itf.WHEELS)
         out.effort = [100.0, 0.0, 50.0, 0.0]
         self.pub.publish(out)
+        if self.stall is not None and self.seen == self.stall[0]:
+            time.sleep(self.stall[1])
 
 
 def spin_until(executor, condition, timeout=30.0):
@@ -191,23 +201,90 @@ def test_run_time_parameter_changes_are_refused_with_a_reason(ros_context):
 
 def test_realtime_mode_steps_on_the_wall_clock_and_applies_the_newest_torque(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=params(
-        mode='realtime', duration=0.3, control_period=0.002, **{'steer.maneuver': 'none'}))
+        mode='realtime', duration=0.3, control_period=0.002, peer_wait=0.3,
+        **{'steer.maneuver': 'none'}))
     alloc = FakeAllocator(ros_context)
     ex = make_executor(ros_context)
     ex.add_node(plant)
     ex.add_node(alloc)
     try:
-        start = time.monotonic()
         assert spin_until(ex, plant.done.done)
-        wall = time.monotonic() - start
     finally:
         ex.shutdown()
         plant.destroy_node()
         alloc.destroy_node()
     assert plant.k == 150                               # 0.3 s / 2 ms
-    assert wall > 0.25                                  # paced by the wall clock, not free
+    # paced by the wall clock, not free: the first state to the last (0.3 s of simulation)
+    # took about 0.3 s, where lockstep takes a few ms
+    (_, first), (_, last) = alloc.arrivals[0], alloc.arrivals[-1]
+    assert 0.25 < last - first < 0.5
     assert plant.sim.brake == (100.0, 0.0, 50.0, 0.0)   # the allocator's answers were applied
     assert plant.sim.state[5] > 0.0                     # left braking yawed it left
+
+
+def run_stalled_realtime(ros_context, **overrides):
+    """A 0.4 s realtime run at 2 ms whose executor is blocked for 30 ms after the 50th state;
+    returns the plant (destroyed) and the fake allocator's arrivals."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(
+        mode='realtime', duration=0.4, control_period=0.002, peer_wait=0.3,
+        **{'steer.maneuver': 'none'}, **overrides))
+    alloc = FakeAllocator(ros_context, stall=(50, 0.03))
+    ex = make_executor(ros_context)
+    ex.add_node(plant)
+    ex.add_node(alloc)
+    try:
+        assert spin_until(ex, plant.done.done)
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        alloc.destroy_node()
+    return plant, alloc.arrivals
+
+
+def behind_wall_clock(arrivals) -> float:
+    """How far simulation time fell behind the wall clock between the first state and the
+    last [s]: wall time between their arrivals minus the simulation time between them."""
+    (first_ns, first_wall), (last_ns, last_wall) = arrivals[0], arrivals[-1]
+    return (last_wall - first_wall) - (last_ns - first_ns) * 1e-9
+
+
+def test_realtime_keeps_to_the_wall_clock_through_a_stall(ros_context):
+    """rcl's timer drops the ticks that fall due during a 30 ms stall (15 periods of 2 ms).
+    The plant integrates those periods at the next tick, so simulation time does not fall
+    behind the wall clock; it publishes only the newest state, and the periods in which the
+    newest answer was older than brake_timeout (10 ms) get zero torque."""
+    plant, arrivals = run_stalled_realtime(ros_context, brake_timeout=0.01)
+    assert plant.k == 200                                   # 0.4 s / 2 ms, all integrated
+    assert plant.skipped_ticks >= 14                        # the stall's, and any the machine adds
+    assert plant.lost_periods == 0
+    assert abs(behind_wall_clock(arrivals)) < 0.02          # not the 30 ms of the stall
+    stamps = [ns for ns, _ in arrivals]
+    steps = [(b - a) // 2_000_000 for a, b in zip(stamps, stamps[1:])]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert all(ns % 2_000_000 == 0 for ns in stamps)        # on the period grid
+    assert max(steps) >= 15                                 # the states of the stall: not sent
+    assert len(stamps) + plant.skipped_ticks == 201         # each period sent once or skipped
+    # the stall's periods beyond 10 ms after the newest answer ran with zero torque; the
+    # answers resumed after it
+    assert plant.stale_brakes >= 8
+    assert plant.sim.brake == (100.0, 0.0, 50.0, 0.0)
+
+
+@pytest.mark.parametrize('max_catch_up, cap', [(0.0, 0), (0.01, 5)])
+def test_realtime_catch_up_is_bounded_and_the_rest_counted(ros_context, capfd, max_catch_up, cap):
+    """Beyond max_catch_up (here 0 and 5 periods) the missed periods are not integrated:
+    simulation time falls behind the wall clock by the periods counted as lost, and says
+    so. max_catch_up 0 is rcl's timer alone: every skipped tick is a lost period."""
+    plant, arrivals = run_stalled_realtime(ros_context, max_catch_up=max_catch_up)
+    assert plant.k == 200
+    assert plant.skipped_ticks >= 14
+    if cap == 0:
+        assert plant.lost_periods == plant.skipped_ticks
+    else:
+        assert plant.skipped_ticks - plant.lost_periods >= cap
+        assert plant.lost_periods >= 14 - cap
+    assert abs(behind_wall_clock(arrivals) - plant.lost_periods * 0.002) < 0.02
+    assert 'periods beyond max_catch_up not integrated' in capfd.readouterr().err
 
 
 def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):

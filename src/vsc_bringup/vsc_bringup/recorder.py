@@ -25,7 +25,8 @@ wall time, or ``/clock`` with ``use_sim_time``, read when the message is taken, 
 period after it arrived) is used instead and counted in :attr:`Recorder.fallback_counts`.
 The publish time stored is the same stamp. (Taking a message also gives its DDS source
 timestamp, but that is wall time, and the bag's time axis is the simulation's. The recorder
-keeps those of each topic's first and last message: :meth:`Recorder.source_time_span`.)
+keeps those of each topic's first and last message: :meth:`Recorder.source_time_span`; and
+the two messages themselves: :meth:`Recorder.end_messages`.)
 
 Crash safety: chunks are flushed and fsync-ed about every ``flush_period_s`` (on writes, and
 by a steady-clock timer when a stream goes idle); after SIGKILL, ``vsc_bag recover`` gets
@@ -176,9 +177,10 @@ class Recorder(Node):
             self._tap.create_subscription(classes[name], name, _never_called,
                                           _deep(self._qos[name]), raw=True)
             for name in self._topics]
-        # topic -> DDS source timestamps [first, last] of what poll() took (None before)
-        self._source_spans: dict[str, list[int | None]] = {
-            name: [None, None] for name in self._topics}
+        # topic -> [DDS source timestamp of the first message poll() took, of the last, the
+        # first message's bytes, the last's] (None before the first)
+        self._source_spans: dict[str, list] = {
+            name: [None, None, None, None] for name in self._topics}
         self._taps = [(functools.partial(sub.handle.take_message, sub.msg_type, True),
                        self._callback(name), self._source_spans[name])
                       for sub, name in zip(self._subscriptions_made, self._topics)]
@@ -231,13 +233,13 @@ class Recorder(Node):
             if got is None:
                 continue
             if span[0] is None:
-                span[0] = got[1]['source_timestamp']
+                span[0], span[2] = got[1]['source_timestamp'], got[0]
             while got is not None:
                 record(got[0])
                 n += 1
                 last = got
                 got = take()
-            span[1] = last[1]['source_timestamp']
+            span[1], span[3] = last[1]['source_timestamp'], last[0]
         return n
 
     def source_time_span(self, topic: str) -> tuple[int, int] | None:
@@ -246,8 +248,15 @@ class Recorder(Node):
         record). ``vsc_run`` times the loop with those of ``/clock``: from the first state
         published to the last, in whatever process the plant runs, without start-up or
         shutdown."""
-        first, last = self._source_spans.get(topic, (None, None))
+        first, last = self._source_spans.get(topic, (None, None))[:2]
         return None if first is None else (first, last)
+
+    def end_messages(self, topic: str) -> tuple[bytes, bytes] | None:
+        """The serialized first and last message recorded on ``topic``, or None before the
+        first (and for a topic it does not record). ``vsc_run --processes`` takes the
+        simulated time of a run from the stamps of the first and the last ``/clock``."""
+        span = self._source_spans.get(topic)
+        return None if span is None or span[2] is None else (span[2], span[3])
 
     @property
     def recorded_subscriptions(self) -> list:

@@ -88,6 +88,13 @@ class RunResult:
     #: plant publish -> brake torque answer, wall seconds (one-process runs only)
     latencies: list[float] = field(default_factory=list)
     late_answers: int = 0
+    #: realtime, one process: ticks the plant's timer dropped after a late tick (their
+    #: periods integrated, their states not published) and periods not integrated at all
+    #: (simulation time behind the wall clock); see the plant's ``max_catch_up``
+    skipped_ticks: int = 0
+    lost_periods: int = 0
+    #: the plant's mode (one process; with ``--processes`` its own log line has the figures)
+    mode: str = 'lockstep'
     #: ``--processes``: nodes (controller, allocator) that exited while the plant ran, with
     #: their exit status (negative: the signal that killed them)
     node_exits: dict[str, int] = field(default_factory=dict)
@@ -110,6 +117,9 @@ class RunResult:
             f'{self.periods} control periods, {self.misses} missed lockstep answers',
             f"bag {'closed' if self.bag_closed else 'NOT CLOSED'}: {self.bag}",
         ]
+        if self.mode == 'realtime':
+            lines.insert(1, f'real time: {self.late_answers} late answers, {self.skipped_ticks} '
+                            f'skipped ticks, {self.lost_periods} lost periods')
         lines += [f'  {topic:28s} {n:8d} messages' for topic, n in sorted(self.counts.items())]
         lines += [f'node {name} exited during the run with status {status}'
                   for name, status in self.node_exits.items()]
@@ -213,6 +223,8 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
             (plant.duration == 0.0 or plant.sim.t >= plant.duration - 1e-9)
         result.sim_time, result.periods, result.misses = plant.sim.t, plant.k, plant.misses
         result.latencies, result.late_answers = list(plant.latencies), plant.late_answers
+        result.skipped_ticks, result.lost_periods = plant.skipped_ticks, plant.lost_periods
+        result.mode = plant.mode
         ex.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -414,10 +426,25 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
             result.loop_wall_time = _loop_wall_time(recorder)
             recorder.destroy_node()
         rclpy.try_shutdown(context=context)
-    clock_count = result.counts.get(itf.CLOCK, 0)
-    result.periods = max(clock_count - 1, 0)
-    result.sim_time = result.periods * _control_period(ros_args)
+    if recorder is not None:
+        result.sim_time, result.periods = simulated_span(recorder.end_messages(itf.CLOCK),
+                                                         _control_period(ros_args))
     return result
+
+
+def simulated_span(clocks: tuple[bytes, bytes] | None, control_period: float
+                   ) -> tuple[float, int]:
+    """Simulated time [s] and control periods from the first to the last recorded
+    ``/clock`` (serialized), by their stamps; (0, 0) without. Not from their count: in real
+    time a late tick publishes only the newest state of the periods it integrates."""
+    from vsc_bringup.bag.writer import header_stamp_ns
+    if clocks is None:
+        return 0.0, 0
+    first, last = (header_stamp_ns(m) for m in clocks)
+    if first is None or last is None:
+        return 0.0, 0
+    sim_time = max(last - first, 0) * 1e-9
+    return sim_time, round(sim_time / control_period)
 
 
 def _start(name: str, cmd: list[str], env: dict[str, str]) -> subprocess.Popen:

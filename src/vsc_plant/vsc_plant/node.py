@@ -35,6 +35,13 @@ Modes (parameter ``mode``):
     published, is refused and counted). When the newest answers a state more than
     ``brake_timeout`` of simulation time old (the allocator died or stalled), zero torque is
     applied and the tick counted (``stale_brake_ticks`` on /diagnostics).
+    Simulation time is held to the wall clock. A tick that comes more than a period late
+    makes rcl's timer drop the ticks that fell due meanwhile; the plant then integrates
+    every one of those periods too (the same rules for the torque in each) and publishes
+    the newest state only, as a simulator that overran sends no stale frames. Those ticks
+    are counted (``skipped_ticks``). Beyond ``max_catch_up`` of wall time the rest is not
+    integrated: simulation time then falls behind the wall clock, counted
+    (``lost_periods``) and logged.
 
 The node ends by itself after ``duration`` seconds of simulation time (0: runs until
 stopped). All parameters are declared with descriptors; a bad value is refused before
@@ -75,6 +82,9 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     _P('brake_timeout', 0.05, 'realtime: a newest brake torque older than this (simulation '
        'time since the state it answers) is dropped and zero torque applied, as a hydraulic '
        'unit releases when its commands stop', 's', 0.0, 60.0, lo_open=True),
+    _P('max_catch_up', 0.1, 'realtime: after a late tick, the wall time of missed periods '
+       'still integrated (the newest state alone published); beyond it simulation time falls '
+       'behind the wall clock (counted, logged). 0: never catch up', 's', 0.0, 60.0),
     _P('lockstep_timeout', 1.0, 'wall time to wait for a brake torque answer before applying '
        'zero torque and counting a miss', 's', 0.0, 60.0, lo_open=True),
     _P('peer_wait', 10.0, 'wall time to wait at start-up for the brake-torque publisher and '
@@ -111,7 +121,15 @@ class PlantNode(Node):
         self.duration = node_params['duration']
         self.timeout = node_params['lockstep_timeout']
         self.brake_timeout_ns = round(node_params['brake_timeout'] * 1e9)
-        self.stale_brakes = 0    # realtime: ticks with the newest brake torque too old
+        self.stale_brakes = 0    # realtime: periods with the newest brake torque too old
+        #: realtime: ticks the timer dropped because a tick came late (their periods were
+        #: integrated, their states not published), and periods not integrated at all
+        #: (beyond ``max_catch_up``: simulation time behind the wall clock by that many)
+        self.skipped_ticks = 0
+        self.lost_periods = 0
+        self._period_ns = round(node_params['control_period'] * 1e9)
+        self._max_catch_up = int(node_params['max_catch_up'] * 1e9 // self._period_ns)
+        self._next_due_ns = 0    # realtime: the timer's next tick [steady ns], at the last one
         self._brake_stale = False
         self.peer_wait = node_params['peer_wait']
         self.expected_subscribers = node_params['expected_subscribers']
@@ -154,8 +172,10 @@ class PlantNode(Node):
             lambda: {'periods': self.k, 'sim_time_s': round(self.sim.t, 6),
                      'missed_answers': self.misses, 'refused_brake_messages': self.rejected,
                      'stale_brake_ticks': self.stale_brakes, 'late_answers': self.late_answers,
+                     'skipped_ticks': self.skipped_ticks, 'lost_periods': self.lost_periods,
                      **self.recent_latency_ms()},
-            faults=('missed_answers', 'refused_brake_messages', 'stale_brake_ticks'),
+            faults=('missed_answers', 'refused_brake_messages', 'stale_brake_ticks',
+                    'lost_periods'),
             stamp_ns=lambda: round(self.sim.t * 1e9))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.mode == 'realtime':
@@ -294,17 +314,22 @@ class PlantNode(Node):
 
     def _step_and_publish(self) -> None:
         """Integrate one control period with the held torque, then publish (or finish)."""
+        if self._step():
+            self._publish_and_wait()
+
+    def _step(self) -> bool:
+        """Integrate one control period with the held torque; False once finished."""
         if self._finished() or self._stop_requested:
             self._finish()
-            return
+            return False
         try:
             self.sim.advance(self.steps_per_period)
         except FloatingPointError as err:
             self.get_logger().error(str(err))
             self._finish()
-            return
+            return False
         self.k += 1
-        self._publish_and_wait()
+        return True
 
     def _publish_and_wait(self) -> None:
         self._sent_wall = time.monotonic()         # the loop latency counts from here
@@ -370,12 +395,54 @@ class PlantNode(Node):
             if not self.peers_ready() and time.monotonic() - self._start_wall <= self.peer_wait:
                 return
             self._started = True
+            self._next_due_ns = self._next_tick_ns()
             self._publish_and_wait()
+            return
+        due = self._periods_due()
+        if due == 0:
             return
         if self._newest_stamp != self._awaiting:
             self.late_answers += 1
-        if self._newest_stamp >= 0 and \
-                self._awaiting - self._newest_stamp > self.brake_timeout_ns:
+        for _ in range(due):
+            self._apply_newest_torque()
+            if not self._step():
+                return
+        self._publish_and_wait()
+
+    def _next_tick_ns(self) -> int:
+        """Steady time [ns] of the timer's next tick (on its grid of whole periods)."""
+        return time.monotonic_ns() + (self._timer.time_until_next_call() or 0)
+
+    def _periods_due(self) -> int:
+        """Control periods that fell due since the last tick, capped by ``max_catch_up``.
+
+        1 normally. rcl's timer drops the ticks that fell due while a tick was late (it sets
+        its next call to the next period still ahead), so a late tick finds its next call
+        more than one period beyond the previous one: the periods in between are counted
+        and integrated now. 0 if an earlier tick already did this one's period.
+        """
+        next_ns = self._next_tick_ns()
+        due = round((next_ns - self._next_due_ns) / self._period_ns)
+        self._next_due_ns = next_ns
+        if due <= 1:
+            return max(due, 0)
+        skipped = due - 1
+        self.skipped_ticks += skipped
+        if skipped > self._max_catch_up:
+            lost = skipped - self._max_catch_up
+            self.lost_periods += lost
+            self.get_logger().warning(
+                f'a tick came {skipped * self._period_ns * 1e-9:.3f} s late at t = '
+                f'{self.sim.t:.3f} s: {lost} periods beyond max_catch_up not integrated, '
+                f'simulation time is {self.lost_periods * self._period_ns * 1e-9:.3f} s behind '
+                'the wall clock', throttle_duration_sec=1.0)
+            return self._max_catch_up + 1
+        return due
+
+    def _apply_newest_torque(self) -> None:
+        """Hold the newest brake torque for the next period, or zero once it is too old."""
+        now_ns = round(self.sim.t * 1e9)
+        if self._newest_stamp >= 0 and now_ns - self._newest_stamp > self.brake_timeout_ns:
             if self._newest != (0.0, 0.0, 0.0, 0.0):
                 self.get_logger().warning(
                     f'no brake torque newer than t = {self._newest_stamp * 1e-9:.3f} s at t = '
@@ -383,11 +450,10 @@ class PlantNode(Node):
             self.stale_brakes += 1
             self._newest = (0.0, 0.0, 0.0, 0.0)
             self._brake_stale = True
-        elif self._brake_stale and self._newest_stamp == self._awaiting:
+        elif self._brake_stale and self._newest_stamp == now_ns:
             self._brake_stale = False
             self.get_logger().info(f'brake torque resumed at t = {self.sim.t:.3f} s')
         self.sim.set_brake(self._newest)
-        self._step_and_publish()
 
     def _finish(self) -> None:
         if not self.done.done():
@@ -395,9 +461,13 @@ class PlantNode(Node):
             lat = sorted(self.latencies)
             timing = (f'; answer latency p50 {1e3 * lat[len(lat) // 2]:.3f} ms, '
                       f'p99 {1e3 * lat[int(0.99 * (len(lat) - 1))]:.3f} ms' if lat else '')
+            realtime = (f'; {self.late_answers} late answers, {self.skipped_ticks} skipped '
+                        f'ticks, {self.lost_periods} lost periods'
+                        if self.mode == 'realtime' else '')
             self.get_logger().info(
                 f'finished at t = {self.sim.t:.3f} s after {self.k} control periods '
-                f'({self.misses} missed answers, {self.rejected} refused brake messages{timing})')
+                f'({self.misses} missed answers, {self.rejected} refused brake messages{timing}'
+                f'{realtime})')
             self.done.set_result(True)
 
 
