@@ -53,12 +53,13 @@ class FakeAllocator(Node):
     of every state.
     """
 
-    def __init__(self, context, skip=(), stall=None):
+    def __init__(self, context, skip=(), stall=None, by_stamp=False):
         super().__init__('fake_allocator', context=context)
         self.pub = self.create_publisher(JointState, itf.BRAKE_TORQUE, STREAM_QOS)
         self.create_subscription(Odometry, itf.ODOM, self.on_odom, STREAM_QOS)
         self.skip = set(skip)
         self.stall = stall
+        self.by_stamp = by_stamp    # front-left torque [N m] = the state's stamp [ms]
         self.seen = 0
         self.arrivals = []
 
@@ -71,6 +72,8 @@ class FakeAllocator(Node):
         out.header.stamp = msg.header.stamp
         out.name = list(itf.WHEELS)
         out.effort = [100.0, 0.0, 50.0, 0.0]
+        if self.by_stamp:
+            out.effort[0] = stamp_ns(msg.header.stamp) * 1e-6
         self.pub.publish(out)
         if self.stall is not None and self.seen == self.stall[0]:
             time.sleep(self.stall[1])
@@ -220,6 +223,37 @@ def test_realtime_mode_steps_on_the_wall_clock_and_applies_the_newest_torque(ros
     assert 0.25 < last - first < 0.5
     assert plant.sim.brake == (100.0, 0.0, 50.0, 0.0)   # the allocator's answers were applied
     assert plant.sim.state[5] > 0.0                     # left braking yawed it left
+
+
+def test_realtime_applies_each_answer_over_the_period_after_its_state(ros_context):
+    """The torque a state reports (effort, applied over the period that led to it) is the
+    answer to the state before it when that came in time (the plant integrates that period as
+    soon as the answer is in, before the tick), else an older one: never an answer from the
+    future, never an older one than the last applied."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(
+        mode='realtime', duration=0.3, control_period=0.002, peer_wait=0.3,
+        **{'steer.maneuver': 'none'}))
+    alloc = FakeAllocator(ros_context, by_stamp=True)
+    rec = Recorder(ros_context)
+    ex = make_executor(ros_context)
+    for node in (plant, alloc, rec):
+        ex.add_node(node)
+    try:
+        assert spin_until(ex, plant.done.done)
+        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) == 151 - plant.skipped_ticks,
+                   timeout=2.0)
+    finally:
+        ex.shutdown()
+        for node in (plant, alloc, rec):
+            node.destroy_node()
+    states = [(stamp_ns(m.header.stamp) * 1e-6, m.effort[3]) for m in rec.msgs[itf.JOINT_STATES]]
+    assert len(states) == 151 - plant.skipped_ticks
+    assert plant.k == 150 and plant.lost_periods == 0
+    in_time = 0
+    for (t_prev, torque_prev), (t, torque) in zip(states, states[1:]):
+        assert torque_prev <= torque <= t_prev                # newest wins, none from ahead
+        in_time += torque == t_prev and t - t_prev == 2.0
+    assert in_time >= 0.8 * (len(states) - 1)
 
 
 def run_stalled_realtime(ros_context, **overrides):

@@ -34,7 +34,10 @@ Modes (parameter ``mode``):
     received (newest by stamp: an answer older than the one applied, or to a state not yet
     published, is refused and counted). When the newest answers a state more than
     ``brake_timeout`` of simulation time old (the allocator died or stalled), zero torque is
-    applied and the tick counted (``stale_brake_ticks`` on /diagnostics).
+    applied and the tick counted (``stale_brake_ticks`` on /diagnostics). An answer to the
+    newest state fixes the torque of the next period, so the plant integrates that period as
+    soon as it arrives, and the tick only publishes: the same result, with the RK4 step
+    moved out of the time between the tick and its state.
     Simulation time is held to the wall clock. A tick that comes more than a period late
     makes rcl's timer drop the ticks that fell due meanwhile; the plant then integrates
     every one of those periods too (the same rules for the torque in each) and publishes
@@ -130,6 +133,7 @@ class PlantNode(Node):
         self._period_ns = round(node_params['control_period'] * 1e9)
         self._max_catch_up = int(node_params['max_catch_up'] * 1e9 // self._period_ns)
         self._next_due_ns = 0    # realtime: the timer's next tick [steady ns], at the last one
+        self._ahead = False      # realtime: the next period is integrated, its state not out
         self._brake_stale = False
         self.peer_wait = node_params['peer_wait']
         self.expected_subscribers = node_params['expected_subscribers']
@@ -295,6 +299,11 @@ class PlantNode(Node):
                 return
             self._newest = torques
             self._newest_stamp = stamp
+            if stamp == self._awaiting and not self._ahead:
+                # the torque of the next period is known now: integrate it while the loop
+                # waits for the tick, which then only publishes
+                self._apply_newest_torque()
+                self._ahead = self._step()
         else:
             if self._awaiting is None or stamp != self._awaiting:
                 self.rejected += 1      # an answer to another step (late, or a foreign node)
@@ -403,6 +412,9 @@ class PlantNode(Node):
             return
         if self._newest_stamp != self._awaiting:
             self.late_answers += 1
+        if self._ahead:                 # the first period was integrated in advance
+            self._ahead = False
+            due -= 1
         for _ in range(due):
             self._apply_newest_torque()
             if not self._step():
