@@ -104,10 +104,16 @@ def test_lockstep_is_deterministic(paper_run, tmp_path, domain_id):
     assert plant_states(bag2) == plant_states(bag)      # bit-identical
 
 
-def test_processes_give_the_same_result(paper_run, tmp_path, domain_id):
+def test_processes_give_the_same_result(paper_run, tmp_path, domain_id, capfd):
     paper, bag = paper_run
+    capfd.readouterr()
     result, bag2 = run(tmp_path, 'processes', domain_id, '--processes')
     assert result.ok, result.summary()
+    # each node's start-up line once: from its process, not also from vsc_run's check
+    err = capfd.readouterr().err
+    assert [err.count(f'[{name}]: {line}') for name, line in (
+        ('plant', 'sedan: mode lockstep'), ('controller', "controller 'lyapunov'"),
+        ('allocator', 'allocator ready'))] == [1, 1, 1], err
     assert plant_states(bag2) == plant_states(bag)
     # the loop's own time leaves out starting the three processes (a second or more)
     assert 0.0 < result.loop_wall_time < result.wall_time

@@ -266,17 +266,25 @@ def build_nodes(context, nodes: list, *, expected_subscribers: int | None = None
 def check_nodes(ros_args: list[str], domain_id: int | None) -> None:
     """Build the three nodes once with ``ros_args`` in a private context and destroy them:
     what ``--processes`` does before it starts any process, so that a refused value or a name
-    no node declares ends ``vsc_run`` with status 2 as in one process."""
+    no node declares ends ``vsc_run`` with status 2 as in one process. Their start-up lines
+    are held back (the nodes' own processes log them); warnings and errors still show."""
+    from rclpy.logging import LoggingSeverity, get_logger_level, set_logger_level
     context = rclpy.context.Context()
     rclpy.init(args=ros_args, context=context,
                **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes: list[rclpy.node.Node] = []
+    names = ('plant', 'controller', 'allocator')
+    levels = {name: get_logger_level(name) for name in names}
     try:
+        for name in names:
+            set_logger_level(name, LoggingSeverity.WARN)
         build_nodes(context, nodes)
     finally:
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=context)
+        for name, level in levels.items():
+            set_logger_level(name, level)
 
 
 def _loop_wall_time(recorder) -> float:
