@@ -202,20 +202,30 @@ def test_run_time_parameter_changes_are_refused_with_a_reason(ros_context):
         plant.destroy_node()
 
 
-def test_realtime_mode_steps_on_the_wall_clock_and_applies_the_newest_torque(ros_context):
+def run_realtime(ros_context, duration, *nodes, settle=None, **overrides):
+    """Spin a realtime plant at a 2 ms period with ``nodes`` until it is done (then until
+    ``settle(plant)`` holds, at most 2 s); returns the plant. Every node is destroyed."""
     plant = PlantNode(context=ros_context, parameter_overrides=params(
-        mode='realtime', duration=0.3, control_period=0.002, peer_wait=0.3,
-        **{'steer.maneuver': 'none'}))
-    alloc = FakeAllocator(ros_context)
+        mode='realtime', duration=duration, control_period=0.002, peer_wait=0.3,
+        **{'steer.maneuver': 'none'}, **overrides))
+    nodes = (plant, *nodes)
     ex = make_executor(ros_context)
-    ex.add_node(plant)
-    ex.add_node(alloc)
+    for node in nodes:
+        ex.add_node(node)
     try:
         assert spin_until(ex, plant.done.done)
+        if settle is not None:
+            spin_until(ex, lambda: settle(plant), timeout=2.0)
     finally:
         ex.shutdown()
-        plant.destroy_node()
-        alloc.destroy_node()
+        for node in nodes:
+            node.destroy_node()
+    return plant
+
+
+def test_realtime_mode_steps_on_the_wall_clock_and_applies_the_newest_torque(ros_context):
+    alloc = FakeAllocator(ros_context)
+    plant = run_realtime(ros_context, 0.3, alloc)
     assert plant.k == 150                               # 0.3 s / 2 ms
     # paced by the wall clock, not free: the first state to the last (0.3 s of simulation)
     # took about 0.3 s, where lockstep takes a few ms
@@ -230,22 +240,9 @@ def test_realtime_applies_each_answer_over_the_period_after_its_state(ros_contex
     answer to the state before it when that came in time (the plant integrates that period as
     soon as the answer is in, before the tick), else an older one: never an answer from the
     future, never an older one than the last applied."""
-    plant = PlantNode(context=ros_context, parameter_overrides=params(
-        mode='realtime', duration=0.3, control_period=0.002, peer_wait=0.3,
-        **{'steer.maneuver': 'none'}))
-    alloc = FakeAllocator(ros_context, by_stamp=True)
     rec = Recorder(ros_context)
-    ex = make_executor(ros_context)
-    for node in (plant, alloc, rec):
-        ex.add_node(node)
-    try:
-        assert spin_until(ex, plant.done.done)
-        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) == 151 - plant.skipped_ticks,
-                   timeout=2.0)
-    finally:
-        ex.shutdown()
-        for node in (plant, alloc, rec):
-            node.destroy_node()
+    plant = run_realtime(ros_context, 0.3, FakeAllocator(ros_context, by_stamp=True), rec,
+                         settle=lambda p: len(rec.msgs[itf.JOINT_STATES]) == 151 - p.skipped_ticks)
     states = [(stamp_ns(m.header.stamp) * 1e-6, m.effort[3]) for m in rec.msgs[itf.JOINT_STATES]]
     assert len(states) == 151 - plant.skipped_ticks
     assert plant.k == 150 and plant.lost_periods == 0
@@ -258,21 +255,9 @@ def test_realtime_applies_each_answer_over_the_period_after_its_state(ros_contex
 
 def run_stalled_realtime(ros_context, **overrides):
     """A 0.4 s realtime run at 2 ms whose executor is blocked for 30 ms after the 50th state;
-    returns the plant (destroyed) and the fake allocator's arrivals."""
-    plant = PlantNode(context=ros_context, parameter_overrides=params(
-        mode='realtime', duration=0.4, control_period=0.002, peer_wait=0.3,
-        **{'steer.maneuver': 'none'}, **overrides))
+    returns the plant and the fake allocator's arrivals."""
     alloc = FakeAllocator(ros_context, stall=(50, 0.03))
-    ex = make_executor(ros_context)
-    ex.add_node(plant)
-    ex.add_node(alloc)
-    try:
-        assert spin_until(ex, plant.done.done)
-    finally:
-        ex.shutdown()
-        plant.destroy_node()
-        alloc.destroy_node()
-    return plant, alloc.arrivals
+    return run_realtime(ros_context, 0.4, alloc, **overrides), alloc.arrivals
 
 
 def behind_wall_clock(arrivals) -> float:
