@@ -138,9 +138,45 @@ def test_the_loop_is_timed_from_its_first_state_to_its_last(paper_run, tmp_path,
     rt, _ = run(tmp_path, 'realtime', domain_id, '--mode', 'realtime', '--duration', '0.5')
     assert rt.ok, rt.summary()
     assert rt.periods == 500
-    assert abs(rt.loop_wall_time - 0.5 - 1e-3 * rt.lost_periods) < 0.1, rt.summary()
+    assert abs(rt.loop_wall_time - 0.5 - 1e-3 * rt.lost_periods) < 0.05, rt.summary()
     assert f'real time: {rt.late_answers} late answers, {rt.skipped_ticks} skipped ticks, ' \
         f'{rt.lost_periods} lost periods' in rt.summary()
+
+
+@pytest.mark.parametrize('max_catch_up, restarts', [(None, 0), ('0.1', 1)])
+def test_a_stall_caught_up_stays_within_the_controller_and_allocator_timeouts(
+        tmp_path, domain_id, monkeypatch, max_catch_up, restarts):
+    """An 80 ms stall of the plant's tick in real time. The default max_catch_up (0.04 s)
+    integrates 40 of its periods and leaves the rest behind, so /clock jumps by less than
+    the controller's state_timeout and the allocator's watchdog_timeout (0.05 s): neither
+    restarts. Catching up all 80 ms (max_catch_up 0.1) makes /clock jump by 81 ms, and both
+    restart as after an outage of their input."""
+    import time
+
+    import vsc_bringup.run as run_module
+    from vsc_plant.node import PlantNode
+    tick, built, stalled = PlantNode._on_realtime_tick, [], []
+
+    def stalling_tick(plant):
+        if plant._started and plant.k == 200 and not stalled:
+            stalled.append(True)
+            time.sleep(0.08)
+        tick(plant)
+
+    def keeping_build(context, nodes, **kwargs):
+        build(context, nodes, **kwargs)
+        built.extend(nodes)
+    build = run_module.build_nodes
+    monkeypatch.setattr(PlantNode, '_on_realtime_tick', stalling_tick)
+    monkeypatch.setattr(run_module, 'build_nodes', keeping_build)
+    extra = () if max_catch_up is None else ('--ros-args', '-p', f'max_catch_up:={max_catch_up}')
+    result = run_scenario(['--mode', 'realtime', '--duration', '0.6', '--progress', '0',
+                           '--domain-id', str(domain_id), '--bag', str(tmp_path / 'bag'), *extra])
+    assert result.ok, result.summary()
+    _, controller, allocator = built
+    if max_catch_up is None:
+        assert result.lost_periods >= 79 - 40
+    assert (controller.counts['gap'], allocator.watchdog_trips) == (restarts, restarts)
 
 
 def test_simulated_time_is_taken_from_the_clock_stamps_not_their_count():

@@ -241,8 +241,10 @@ def test_realtime_applies_each_answer_over_the_period_after_its_state(ros_contex
     soon as the answer is in, before the tick), else an older one: never an answer from the
     future, never an older one than the last applied."""
     rec = Recorder(ros_context)
+    # brake_timeout far above any stall of the machine: no period falls back to zero torque
     plant = run_realtime(ros_context, 0.3, FakeAllocator(ros_context, by_stamp=True), rec,
-                         settle=lambda p: len(rec.msgs[itf.JOINT_STATES]) == 151 - p.skipped_ticks)
+                         settle=lambda p: len(rec.msgs[itf.JOINT_STATES]) == 151 - p.skipped_ticks,
+                         brake_timeout=10.0)
     states = [(stamp_ns(m.header.stamp) * 1e-6, m.effort[3]) for m in rec.msgs[itf.JOINT_STATES]]
     assert len(states) == 151 - plant.skipped_ticks
     assert plant.k == 150 and plant.lost_periods == 0
@@ -253,11 +255,14 @@ def test_realtime_applies_each_answer_over_the_period_after_its_state(ros_contex
     assert in_time >= 0.8 * (len(states) - 1)
 
 
-def run_stalled_realtime(ros_context, **overrides):
-    """A 0.4 s realtime run at 2 ms whose executor is blocked for 30 ms after the 50th state;
-    returns the plant and the fake allocator's arrivals."""
-    alloc = FakeAllocator(ros_context, stall=(50, 0.03))
-    return run_realtime(ros_context, 0.4, alloc, **overrides), alloc.arrivals
+def run_stalled_realtime(ros_context, after=50, seconds=0.03, **overrides):
+    """A 0.4 s realtime run at 2 ms whose executor is blocked for ``seconds`` after the
+    ``after``-th state; returns the plant and the fake allocator's arrivals (all of them:
+    it waits for the state at 0.4 s)."""
+    alloc = FakeAllocator(ros_context, stall=(after, seconds))
+    plant = run_realtime(ros_context, 0.4, alloc, **overrides,
+                         settle=lambda p: alloc.arrivals[-1][0] == 400_000_000)
+    return plant, alloc.arrivals
 
 
 def behind_wall_clock(arrivals) -> float:
@@ -287,6 +292,16 @@ def test_realtime_keeps_to_the_wall_clock_through_a_stall(ros_context):
     # answers resumed after it
     assert plant.stale_brakes >= 8
     assert plant.sim.brake == (100.0, 0.0, 50.0, 0.0)
+
+
+def test_realtime_publishes_the_last_state_when_the_last_tick_is_late(ros_context):
+    """A stall of 7 ms after the state at 0.396 s: the tick that comes after it integrates
+    the last periods and still publishes the state at the end, 0.4 s."""
+    plant, arrivals = run_stalled_realtime(ros_context, after=199, seconds=0.007)
+    assert plant.k == 200 and plant.sim.t == pytest.approx(0.4)
+    assert arrivals[-1][0] == 400_000_000
+    assert plant.skipped_ticks >= 1                         # 0.398 s was not published
+    assert len(arrivals) + plant.skipped_ticks == 201       # each period sent once or skipped
 
 
 @pytest.mark.parametrize('max_catch_up, cap', [(0.0, 0), (0.01, 5)])

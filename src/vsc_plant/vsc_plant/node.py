@@ -34,7 +34,7 @@ Modes (parameter ``mode``):
     received (newest by stamp: an answer older than the one applied, or to a state not yet
     published, is refused and counted). When the newest answers a state more than
     ``brake_timeout`` of simulation time old (the allocator died or stalled), zero torque is
-    applied and the tick counted (``stale_brake_ticks`` on /diagnostics). An answer to the
+    applied and the period counted (``stale_brake_ticks`` on /diagnostics). An answer to the
     newest state fixes the torque of the next period, so the plant integrates that period as
     soon as it arrives, and the tick only publishes: the same result, with the RK4 step
     moved out of the time between the tick and its state.
@@ -44,7 +44,9 @@ Modes (parameter ``mode``):
     the newest state only, as a simulator that overran sends no stale frames. Those ticks
     are counted (``skipped_ticks``). Beyond ``max_catch_up`` of wall time the rest is not
     integrated: simulation time then falls behind the wall clock, counted
-    (``lost_periods``) and logged.
+    (``lost_periods``) and logged. The default, 0.04 s, stays below the controller's
+    ``state_timeout`` and the allocator's ``watchdog_timeout`` (0.05 s): a larger catch-up
+    makes ``/clock`` jump by more than they accept, and they restart as after an outage.
 
 The node ends by itself after ``duration`` seconds of simulation time (0: runs until
 stopped). All parameters are declared with descriptors; a bad value is refused before
@@ -85,7 +87,7 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
     _P('brake_timeout', 0.05, 'realtime: a newest brake torque older than this (simulation '
        'time since the state it answers) is dropped and zero torque applied, as a hydraulic '
        'unit releases when its commands stop', 's', 0.0, 60.0, lo_open=True),
-    _P('max_catch_up', 0.1, 'realtime: after a late tick, the wall time of missed periods '
+    _P('max_catch_up', 0.04, 'realtime: after a late tick, the wall time of missed periods '
        'still integrated (the newest state alone published); beyond it simulation time falls '
        'behind the wall clock (counted, logged). 0: never catch up', 's', 0.0, 60.0),
     _P('lockstep_timeout', 1.0, 'wall time to wait for a brake torque answer before applying '
@@ -131,7 +133,7 @@ class PlantNode(Node):
         self.skipped_ticks = 0
         self.lost_periods = 0
         self._period_ns = round(node_params['control_period'] * 1e9)
-        self._max_catch_up = int(node_params['max_catch_up'] * 1e9 // self._period_ns)
+        self._max_catch_up = round(node_params['max_catch_up'] * 1e9) // self._period_ns
         self._next_due_ns = 0    # realtime: the timer's next tick [steady ns], at the last one
         self._ahead = False      # realtime: the next period is integrated, its state not out
         self._brake_stale = False
@@ -328,7 +330,7 @@ class PlantNode(Node):
 
     def _step(self) -> bool:
         """Integrate one control period with the held torque; False once finished."""
-        if self._finished() or self._stop_requested:
+        if self.done.done() or self._finished() or self._stop_requested:
             self._finish()
             return False
         try:
@@ -407,49 +409,51 @@ class PlantNode(Node):
             self._next_due_ns = self._next_tick_ns()
             self._publish_and_wait()
             return
-        due = self._periods_due()
-        if due == 0:
-            return
+        due, lost = self._periods_due()
         if self._newest_stamp != self._awaiting:
             self.late_answers += 1
-        if self._ahead:                 # the first period was integrated in advance
+        done = 0                        # periods integrated for this tick
+        if self._ahead:                 # the first one was integrated in advance
             self._ahead = False
-            due -= 1
-        for _ in range(due):
+            done = 1
+        while done < due and not (self._finished() or self._stop_requested):
             self._apply_newest_torque()
-            if not self._step():
+            if not self._step():        # a non-finite state: the node has finished
                 return
+            done += 1
+        if done == 0:                   # the end was published at an earlier tick
+            self._finish()
+            return
+        self.skipped_ticks += done - 1 + lost
         self._publish_and_wait()
 
     def _next_tick_ns(self) -> int:
         """Steady time [ns] of the timer's next tick (on its grid of whole periods)."""
         return time.monotonic_ns() + (self._timer.time_until_next_call() or 0)
 
-    def _periods_due(self) -> int:
-        """Control periods that fell due since the last tick, capped by ``max_catch_up``.
+    def _periods_due(self) -> tuple[int, int]:
+        """(periods to integrate now, periods lost) since the last tick.
 
-        1 normally. rcl's timer drops the ticks that fell due while a tick was late (it sets
-        its next call to the next period still ahead), so a late tick finds its next call
-        more than one period beyond the previous one: the periods in between are counted
-        and integrated now. 0 if an earlier tick already did this one's period.
+        1 and 0 normally. rcl's timer drops the ticks that fell due while a tick was late (it
+        sets its next call to the next period still ahead), so a late tick finds its next
+        call more than one period beyond the previous one: the periods in between are
+        integrated now, up to ``max_catch_up``, and the rest counted as lost (simulation
+        time falls behind by them). Each callback follows one call of the timer, so at least
+        one period is due (a reading of the two clocks split by preemption could say 0).
         """
         next_ns = self._next_tick_ns()
-        due = round((next_ns - self._next_due_ns) / self._period_ns)
+        due = max(round((next_ns - self._next_due_ns) / self._period_ns), 1)
         self._next_due_ns = next_ns
-        if due <= 1:
-            return max(due, 0)
-        skipped = due - 1
-        self.skipped_ticks += skipped
-        if skipped > self._max_catch_up:
-            lost = skipped - self._max_catch_up
-            self.lost_periods += lost
-            self.get_logger().warning(
-                f'a tick came {skipped * self._period_ns * 1e-9:.3f} s late at t = '
-                f'{self.sim.t:.3f} s: {lost} periods beyond max_catch_up not integrated, '
-                f'simulation time is {self.lost_periods * self._period_ns * 1e-9:.3f} s behind '
-                'the wall clock', throttle_duration_sec=1.0)
-            return self._max_catch_up + 1
-        return due
+        lost = due - 1 - self._max_catch_up
+        if lost <= 0:
+            return due, 0
+        self.lost_periods += lost
+        self.get_logger().warning(
+            f'a tick came {(due - 1) * self._period_ns * 1e-9:.3f} s late at t = '
+            f'{self.sim.t:.3f} s: {lost} periods beyond max_catch_up not integrated, '
+            f'simulation time is {self.lost_periods * self._period_ns * 1e-9:.3f} s behind '
+            'the wall clock', throttle_duration_sec=1.0)
+        return due - lost, lost
 
     def _apply_newest_torque(self) -> None:
         """Hold the newest brake torque for the next period, or zero once it is too old."""

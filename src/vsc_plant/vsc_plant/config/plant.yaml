@@ -11,7 +11,7 @@
     duration: 10.0              # s of simulation time, then the node ends (0 = until stopped)
     lockstep_timeout: 1.0       # s (wall), then zero torque and a counted miss
     brake_timeout: 0.05         # s (sim), realtime: older newest brake torque -> zero [ASSUMED: as allocator.watchdog_timeout]
-    max_catch_up: 0.1           # s (wall), realtime: missed periods still integrated after a late tick [ASSUMED: 100 periods at 1 kHz, about 5 ms of Python RK4; stalls measured here reached 28 ms]
+    max_catch_up: 0.04          # s (wall), realtime: missed periods still integrated after a late tick; below controller.state_timeout and allocator watchdog_timeout (0.05 s), else /clock jumps past them and both restart (test_run.py); stalls measured here reached 28 ms
     peer_wait: 10.0             # s (wall) to wait for the other nodes at start-up
     mu: 1.0                     # dry asphalt, the surface the TNO tyre set describes
     longitudinal_model: linear  # paper eq. 6 (saturated at the friction limit); 'combined' for MF'94 combined slip
