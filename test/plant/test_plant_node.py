@@ -321,6 +321,33 @@ def test_realtime_catch_up_is_bounded_and_the_rest_counted(ros_context, capfd, m
     assert 'periods beyond max_catch_up not integrated' in capfd.readouterr().err
 
 
+def test_realtime_integrates_an_answered_period_at_once_but_not_after_the_end(ros_context):
+    """The answer to the newest state fixes the next period's torque: the period is
+    integrated when the answer comes (the tick then only publishes). Once the node has
+    finished (here: as after a non-finite state), an answer steps nothing."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(
+        mode='realtime', duration=0.0, control_period=0.002))
+    try:
+        plant._publish_and_wait()                        # the state at t = 0 is out
+
+        def answer():
+            msg = JointState(name=list(itf.WHEELS), effort=[10.0, 0.0, 0.0, 0.0])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant._awaiting,
+                                                                    1_000_000_000)
+            plant._on_brake(serialize_message(msg))
+        answer()
+        assert (plant.k, plant._ahead, plant.sim.brake) == (1, True, (10.0, 0.0, 0.0, 0.0))
+        answer()                                         # the same state again: no second step
+        assert plant.k == 1
+        plant._ahead = False
+        plant._publish_and_wait()                        # the state at 2 ms
+        plant.done.set_result(True)
+        answer()
+        assert (plant.k, plant.sim.t) == (1, pytest.approx(0.002))
+    finally:
+        plant.destroy_node()
+
+
 def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=params(mode='realtime', duration=0.0))
     try:
