@@ -1,13 +1,15 @@
 """A node killed mid-run (SIGKILL) in ``--processes`` mode, restarted by hand, rejoins.
 
-One realtime run (10 ms control period, 10 s): the controller is killed and restarted with
-the command ``vsc_run`` prints, then the allocator. The bag must show the plant's topics
-without a gap, the brakes released while the controller is away (allocator watchdog) and
+One realtime run (10 ms control period, 20 s): the controller is killed and restarted with
+the command ``vsc_run`` prints, then the allocator. The bag must show every plant state but
+those of the ticks the plant reports dropped, the brakes released while the controller is
+away (allocator watchdog) and
 while the allocator is away (plant ``brake_timeout``), and both streams back afterwards.
 """
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -149,16 +151,22 @@ def test_killed_nodes_rejoin_and_the_bag_has_no_gap(tmp_path, ros_env):
     assert 'node allocator exited during the run with status -9' in out
 
     msgs = read_with_mcap(bag)
-    # The plant's topics: every state, no gap.
+    # The plant's topics: every state but those of the ticks its timer dropped when the
+    # machine stalled (starting a process loads it): the plant integrated their periods and
+    # published the newest, and says how many in its last line
+    skipped, lost = map(int, re.search(r'(\d+) skipped ticks, (\d+) lost periods',
+                                       log).groups())
     for topic in (itf.ODOM, itf.IMU, itf.JOINT_STATES):
         stamps = [_stamp(m) for _, m in msgs[topic]]
-        assert len(stamps) == round(DURATION / PERIOD) + 1, topic
-        assert not _gaps(stamps, 1.5 * PERIOD), topic
+        assert len(stamps) == round(DURATION / PERIOD) + 1 - skipped + lost, topic
+        assert stamps[-1] == pytest.approx(DURATION), topic
+        missing = sum(round((b - a) / PERIOD) - 1 for a, b in zip(stamps, stamps[1:]))
+        assert missing == skipped - lost, topic
 
-    # Outages are measured in simulation time, which in real-time mode runs no faster than the
-    # wall clock and, on a loaded machine, slower (0.86 s of it passed in one CI-like run
-    # while the controller was away for more than AWAY + its start-up of wall time): a node
-    # away for AWAY of wall time shows as at least MIN_AWAY of simulation time.
+    # Outages are measured in simulation time, which in real-time mode keeps to the wall
+    # clock, and on a loaded machine falls behind it by the plant's lost periods (ticks more
+    # than max_catch_up late): a node away for AWAY of wall time (and its start-up) shows as
+    # at least MIN_AWAY of simulation time.
     # The controller's outage: one gap in the recorded wrench stream, and the stream back.
     wrench = [_stamp(m) for _, m in msgs[itf.WRENCH]]
     assert wrench[0] < 0.1, log
