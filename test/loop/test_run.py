@@ -149,8 +149,9 @@ def test_a_stall_caught_up_stays_within_the_controller_and_allocator_timeouts(
     """An 80 ms stall of the plant's tick in real time. The default max_catch_up (0.04 s)
     integrates 40 of its periods and leaves the rest behind, so /clock jumps by less than
     the controller's state_timeout and the allocator's watchdog_timeout (0.05 s): neither
-    restarts. Catching up all 80 ms (max_catch_up 0.1) makes /clock jump by 81 ms, and both
-    restart as after an outage of their input."""
+    restarts. Catching up all 80 ms (max_catch_up 0.1) makes /clock jump by 81 ms: the
+    controller restarts as after an outage of its input, and the allocator's watchdog may
+    trip."""
     import time
 
     import vsc_bringup.run as run_module
@@ -158,7 +159,7 @@ def test_a_stall_caught_up_stays_within_the_controller_and_allocator_timeouts(
     tick, built, stalled = PlantNode._on_realtime_tick, [], []
 
     def stalling_tick(plant):
-        if plant._started and plant.k == 200 and not stalled:
+        if plant._started and plant.k >= 200 and not stalled:   # (a catch-up may pass 200)
             stalled.append(True)
             time.sleep(0.08)
         tick(plant)
@@ -174,9 +175,13 @@ def test_a_stall_caught_up_stays_within_the_controller_and_allocator_timeouts(
                            '--domain-id', str(domain_id), '--bag', str(tmp_path / 'bag'), *extra])
     assert result.ok, result.summary()
     _, controller, allocator = built
+    assert stalled and result.skipped_ticks >= 79
     if max_catch_up is None:
         assert result.lost_periods >= 79 - 40
-    assert (controller.counts['gap'], allocator.watchdog_trips) == (restarts, restarts)
+    assert controller.counts['gap'] == restarts        # by the stamps: deterministic
+    # the allocator's watchdog runs on a timer of node time: whether it fires between the
+    # jump of /clock and the next wrench depends on what the executor takes first
+    assert allocator.watchdog_trips <= restarts
 
 
 def test_simulated_time_is_taken_from_the_clock_stamps_not_their_count():

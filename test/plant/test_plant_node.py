@@ -204,10 +204,11 @@ def test_run_time_parameter_changes_are_refused_with_a_reason(ros_context):
 
 def run_realtime(ros_context, duration, *nodes, settle=None, **overrides):
     """Spin a realtime plant at a 2 ms period with ``nodes`` until it is done (then until
-    ``settle(plant)`` holds, at most 2 s); returns the plant. Every node is destroyed."""
+    ``settle(plant)`` holds, at most 2 s); returns the plant. Every node is destroyed.
+    max_catch_up is 1 s unless given: a loaded machine's own stalls lose no time."""
     plant = PlantNode(context=ros_context, parameter_overrides=params(
         mode='realtime', duration=duration, control_period=0.002, peer_wait=0.3,
-        **{'steer.maneuver': 'none'}, **overrides))
+        **{'steer.maneuver': 'none', 'max_catch_up': 1.0, **overrides}))
     nodes = (plant, *nodes)
     ex = make_executor(ros_context)
     for node in nodes:
