@@ -177,12 +177,11 @@ class Recorder(Node):
             self._tap.create_subscription(classes[name], name, _never_called,
                                           _deep(self._qos[name]), raw=True)
             for name in self._topics]
-        # topic -> [DDS source timestamp of the first message poll() took, of the last, the
-        # first message's bytes, the last's] (None before the first)
-        self._source_spans: dict[str, list] = {
-            name: [None, None, None, None] for name in self._topics}
+        # topic -> the first and the last message poll() took: [DDS source timestamp of the
+        # first, of the last, the first's bytes, the last's] (None before the first)
+        self._ends: dict[str, list] = {name: [None, None, None, None] for name in self._topics}
         self._taps = [(functools.partial(sub.handle.take_message, sub.msg_type, True),
-                       self._callback(name), self._source_spans[name])
+                       self._callback(name), self._ends[name])
                       for sub, name in zip(self._subscriptions_made, self._topics)]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(poll_period_s, self.poll, clock=steady)
@@ -228,18 +227,18 @@ class Recorder(Node):
         if self._closed:
             return 0
         n = 0
-        for take, record, span in self._taps:
+        for take, record, ends in self._taps:
             got = take()
             if got is None:
                 continue
-            if span[0] is None:
-                span[0], span[2] = got[1]['source_timestamp'], got[0]
+            if ends[0] is None:
+                ends[0], ends[2] = got[1]['source_timestamp'], got[0]
             while got is not None:
                 record(got[0])
                 n += 1
                 last = got
                 got = take()
-            span[1], span[3] = last[1]['source_timestamp'], last[0]
+            ends[1], ends[3] = last[1]['source_timestamp'], last[0]
         return n
 
     def source_time_span(self, topic: str) -> tuple[int, int] | None:
@@ -248,15 +247,15 @@ class Recorder(Node):
         record). ``vsc_run`` times the loop with those of ``/clock``: from the first state
         published to the last, in whatever process the plant runs, without start-up or
         shutdown."""
-        first, last = self._source_spans.get(topic, (None, None))[:2]
+        first, last = self._ends.get(topic, (None, None))[:2]
         return None if first is None else (first, last)
 
     def end_messages(self, topic: str) -> tuple[bytes, bytes] | None:
         """The serialized first and last message recorded on ``topic``, or None before the
         first (and for a topic it does not record). ``vsc_run --processes`` takes the
         simulated time of a run from the stamps of the first and the last ``/clock``."""
-        span = self._source_spans.get(topic)
-        return None if span is None or span[2] is None else (span[2], span[3])
+        ends = self._ends.get(topic)
+        return None if ends is None or ends[2] is None else (ends[2], ends[3])
 
     @property
     def recorded_subscriptions(self) -> list:

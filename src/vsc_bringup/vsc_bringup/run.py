@@ -130,6 +130,9 @@ class RunResult:
 #: Magic Formula D/Fz = (a1 Fz + a2)/1000 is 0.907 at 2.2 kN and 0.882 at 3.8 kN.
 TYRE_PEAK_FRICTION = 0.9
 
+#: The loop's three nodes by their (default) node names, which are also their console scripts.
+NODE_NAMES = ('plant', 'controller', 'allocator')
+
 
 def overrides_from_flags(args: argparse.Namespace) -> list[str]:
     """``-p name:=value`` pairs for the flags given (None = keep the scenario's value).
@@ -273,10 +276,9 @@ def check_nodes(ros_args: list[str], domain_id: int | None) -> None:
     rclpy.init(args=ros_args, context=context,
                **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes: list[rclpy.node.Node] = []
-    names = ('plant', 'controller', 'allocator')
-    levels = {name: get_logger_level(name) for name in names}
+    levels = {name: get_logger_level(name) for name in NODE_NAMES}
     try:
-        for name in names:
+        for name in NODE_NAMES:
             set_logger_level(name, LoggingSeverity.WARN)
         build_nodes(context, nodes)
     finally:
@@ -387,7 +389,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                                 + ['-p', 'expected_subscribers:=3'], env)
         # a bag alone says how it was made: every node's parameters, from its services
         stored: dict[str, Any] = {'ros_args': ros_args, 'processes': True}
-        for name in ('plant', 'controller', 'allocator'):
+        for name in NODE_NAMES:
             params = fetch_parameters(recorder, ex, name)
             if params is not None:
                 stored[name] = params
