@@ -85,31 +85,38 @@ class NumpyTyres:
                 self.b6 * fz ** 2 + self.b7 * fz + self.b8, self.b13,
                 self.b9 * fz + self.b10, self.mu * (self.b11 * fz + self.b12))
 
-    @staticmethod
-    def _load(fz):
-        """Loads in kN, with 1 kN put in for lifted wheels (their forces are zeroed)."""
+    def at_load(self, fz):
+        """The tyres at loads ``fz`` [N] (held over a step, as the Python model's
+        Tyre.at_load): which wheels carry load, and the factors of Fy, Mz and Fx. Lifted wheels
+        get their factors at 1 kN; their forces are zeroed."""
         fz_kn = fz * KN_PER_N
         live = fz_kn > 0.0
-        return live, np.where(live, fz_kn, 1.0)
-
-    def fy0(self, alpha, fz):
-        live, fz_kn = self._load(fz)
-        return np.where(live, magic(alpha * DEG_PER_RAD, self.lateral(fz_kn)), 0.0)
-
-    def fy0_mz0(self, alpha, fz):
-        live, fz_kn = self._load(fz)
-        a = alpha * DEG_PER_RAD
-        return (np.where(live, magic(a, self.lateral(fz_kn)), 0.0),
-                np.where(live, magic(a, self.aligning(fz_kn)), 0.0))
-
-    def linear_fx(self, kappa, fz, slip_stiffness):
-        live, fz_kn = self._load(fz)
+        fz_kn = np.where(live, fz_kn, 1.0)
         limit = np.abs(self.mu * (self.b1 * fz_kn ** 2 + self.b2 * fz_kn))
+        return (live, self.lateral(fz_kn), self.aligning(fz_kn), self.longitudinal(fz_kn),
+                limit)
+
+    @staticmethod
+    def fy0(alpha, at):
+        live, lateral, _, _, _ = at
+        return np.where(live, magic(alpha * DEG_PER_RAD, lateral), 0.0)
+
+    @staticmethod
+    def fy0_mz0(alpha, at):
+        live, lateral, aligning, _, _ = at
+        a = alpha * DEG_PER_RAD
+        return (np.where(live, magic(a, lateral), 0.0),
+                np.where(live, magic(a, aligning), 0.0))
+
+    @staticmethod
+    def linear_fx(kappa, at, slip_stiffness):
+        live, _, _, _, limit = at
         return np.where(live, np.clip(slip_stiffness * kappa, -limit, limit), 0.0)
 
-    def combined(self, kappa, alpha, fz):
+    @staticmethod
+    def combined(kappa, alpha, at):
         """Similarity method with theoretical slip (vsc_plant.tyre.Tyre.combined)."""
-        live, fz_kn = self._load(fz)
+        live, lateral, aligning, longitudinal, _ = at
         q = np.maximum(1.0 + kappa, 0.0)
         t = np.tan(alpha)
         h = np.maximum(np.hypot(kappa, t), SLIP_FLOOR)
@@ -120,9 +127,9 @@ class NumpyTyres:
         a = np.arctan2(h, q) * DEG_PER_RAD
         alpha_eq = np.where(t < 0.0, -a, a)
         wy = np.abs(t) / h
-        fx = np.abs(kappa) / h * magic(kappa_eq * PERCENT_PER_UNIT, self.longitudinal(fz_kn))
-        fy = wy * magic(alpha_eq, self.lateral(fz_kn))
-        mz = wy * magic(alpha_eq, self.aligning(fz_kn))
+        fx = np.abs(kappa) / h * magic(kappa_eq * PERCENT_PER_UNIT, longitudinal)
+        fy = wy * magic(alpha_eq, lateral)
+        mz = wy * magic(alpha_eq, aligning)
         return np.where(live, fx, 0.0), np.where(live, fy, 0.0), np.where(live, mz, 0.0)
 
 
@@ -159,18 +166,20 @@ class NumpyModel:
         return np.maximum(0.0, self.fz_static + self.axle * (self.lt_long * ax)
                           + self.side * lateral)
 
-    def derivatives(self, x, delta, drive, brake, ax_held, ay_held, spin_dir):
+    def held(self, x, delta, ax_held, ay_held):
+        """Loads, tyres at the loads and steer angles, held over a step (VehicleModel.held)."""
+        fz = self.normal_loads(x[6], x[7], ax_held, ay_held)
+        at = self.tyres.at_load(fz)
+        # roll and compliance steer (eq. 4), compliance on the pure-slip Fy
+        fy0 = self.tyres.fy0(x[12:16], at) if self.compliance_on else 0.0
+        steer = self.compliance * fy0 + self.roll_steer * x[6] + self.front * delta
+        return fz, at, np.cos(steer), np.sin(steer)
+
+    def derivatives(self, x, drive, brake, held, spin_dir):
         u, v, r, phi, p = x[3:8]
         omega, alpha = x[8:12], x[12:16]
-        fz = self.normal_loads(phi, p, ax_held, ay_held)
+        fz, at, cs, sn = held
         tyres = self.tyres
-        # roll and compliance steer (eq. 4), compliance on the pure-slip Fy
-        if self.combined:
-            fy0 = tyres.fy0(alpha, fz) if self.compliance_on else 0.0
-        else:
-            fy0, mz = tyres.fy0_mz0(alpha, fz)
-        steer = self.compliance * fy0 + self.roll_steer * phi + self.front * delta
-        cs, sn = np.cos(steer), np.sin(steer)
         vxb = u - r * self.y_pos
         vyb = v + r * self.x_pos
         vx = vxb * cs + vyb * sn
@@ -180,10 +189,10 @@ class NumpyModel:
         kappa = (omega * self.re - vx) / denom                        # eq. 7
         alpha_kin = -np.arctan2(vy, vabs)                             # eq. 3
         if self.combined:
-            fx, fy, mz = tyres.combined(kappa, alpha, fz)
+            fx, fy, mz = tyres.combined(kappa, alpha, at)
         else:
-            fx = tyres.linear_fx(kappa, fz, self.c_sigma)             # eq. 6
-            fy = fy0
+            fx = tyres.linear_fx(kappa, at, self.c_sigma)             # eq. 6
+            fy, mz = tyres.fy0_mz0(alpha, at)
         alpha_dot = denom * self.inv_sigma * (alpha_kin - alpha)      # eq. 3
         # wheel spin (eq. 5): brake and rolling resistance oppose the spin direction
         t_net = drive - fx * self.re
@@ -220,16 +229,18 @@ class NumpyModel:
                                 phi_ddot], omega_dot, alpha_dot))
 
     def step(self, x, dt, delta, drive, brake, ax_held, ay_held):
-        """One RK4 step (VehicleModel.step: friction moments against the spin direction at the
-        start of the step, a wheel whose spin changes sign ends locked)."""
+        """One RK4 step (VehicleModel.step: loads and steer angles held over the step,
+        friction moments against the spin direction at its start, a wheel whose spin changes
+        sign ends locked)."""
         drive = np.asarray(drive, dtype=float)
         brake = np.asarray(brake, dtype=float)
         d = np.sign(x[8:12])
         f = self.derivatives
-        k1 = f(x, delta, drive, brake, ax_held, ay_held, d)
-        k2 = f(x + 0.5 * dt * k1, delta, drive, brake, ax_held, ay_held, d)
-        k3 = f(x + 0.5 * dt * k2, delta, drive, brake, ax_held, ay_held, d)
-        k4 = f(x + dt * k3, delta, drive, brake, ax_held, ay_held, d)
+        held = self.held(x, delta, ax_held, ay_held)
+        k1 = f(x, drive, brake, held, d)
+        k2 = f(x + 0.5 * dt * k1, drive, brake, held, d)
+        k3 = f(x + 0.5 * dt * k2, drive, brake, held, d)
+        k4 = f(x + dt * k3, drive, brake, held, d)
         new = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         old_w, new_w = x[8:12], new[8:12]
         locked = (((old_w > 0.0) & (new_w < 0.0)) | ((old_w < 0.0) & (new_w > 0.0))

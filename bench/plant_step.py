@@ -3,7 +3,7 @@
 Runs the paper's scenario (sedan, 80 km/h, 80 deg step steer, brake torques on two wheels)
 through PlantSim.advance, driver and speed keeper included, with the MF94 tyres, lateral
 relaxation and the roll/compliance steer terms, for both longitudinal models ('linear': paper
-eq. 6, saturated; 'combined': MF94 combined slip, Tyre.combined_fused), and reports
+eq. 6, saturated; 'combined': MF94 combined slip, vsc_plant.tyre.combined_at), and reports
 microseconds per step, best of several repeats (the machine is shared and noisy: compare only
 figures from one run). The sedan preset's roll steer and compliance steer coefficients are
 0, so those terms are evaluated with zero gains (the compliance steer's pure-slip Fy is then

@@ -187,7 +187,9 @@ PERTURBATIONS = [          # (table, index, relative change; 0: the next float u
     # in the rounding of the sum, 1e-9 is not
     ('wheels', (0, compiled.W_COMPL), 1e-9),
     ('tyres', (0, compiled.T_KY), 0.0),
-    ('tyres', (0, compiled.T_EYP1), 0.0),
+    # one ulp of E's load term is lost in the rounding of E = a6' Fz + a7' at FL's loads
+    # (held over each step, so one rounding per step); at FR's it is not
+    ('tyres', (1, compiled.T_EYP1), 0.0),
     # Fx here is either tiny (free rolling) or deep in saturation (spin, lock): one ulp of
     # its stiffness changes nothing in 1.5 s, in the Python model too; 1e-9 does
     ('tyres', (3, compiled.T_KX1), 1e-9),

@@ -1,16 +1,17 @@
 """The plant's fast path against its readable reference (performance issue, target 1).
 
-The hot path of the 8-DOF plant is written for speed: :meth:`Tyre.combined_fused` is
-:meth:`Tyre.combined` with the factor functions and the curve written out in one body, and
-:meth:`VehicleModel.derivatives`, :meth:`VehicleModel.step` and :meth:`PlantSim.advance` hoist
-lookups out of the loops. None of that may change a result: every operation stays in the same
-order, so the results are required to be bit-identical (the issue allows 1e-12 relative).
+The hot path of the 8-DOF plant is written for speed: :func:`vsc_plant.tyre.combined_at` is
+:meth:`Tyre.combined` with the load's factors precomputed (:meth:`Tyre.at_load`) and the curve
+written out in one body, and :meth:`VehicleModel.held`, ``_rates``, :meth:`VehicleModel.step`
+and :meth:`PlantSim.advance` hoist lookups out of the loops. None of that may change a result:
+every operation stays in the same order, so the results are required to be bit-identical (the
+issue allows 1e-12 relative).
 
-The reference for the model is the code as it was before the fast path: ``reference_*`` below
-are copies of the earlier ``VehicleModel.normal_loads``, ``derivatives``, ``step`` and
-``PlantSim.advance``, calling the readable tyre curves (``Tyre.fy0``, ``fy0_mz0``,
-``combined``, ``linear_fx``); they read only the model's public constants. The numpy
-benchmark model (``bench/plant_numpy.py``) is checked here too, to 1e-9.
+The reference for the model is the model written plainly: ``reference_*`` below are
+``VehicleModel.normal_loads``, ``held``, ``derivatives``, ``step`` and ``PlantSim.advance``
+without the hoisting, calling the readable tyre curves (``Tyre.fy0``, ``mz0``, ``combined``,
+``linear_fx``) at the load; they read only the model's public constants. The numpy benchmark
+model (``bench/plant_numpy.py``) is checked here too, to 1e-9.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from hypothesis import strategies as st
 from vsc_plant.driver import SteerInput
 from vsc_plant.model import N_STATES, OMEGA, PSI, U, V, R, X, Y, PHI, P, LinearTyre, VehicleModel
 from vsc_plant.sim import PlantSim, SimConfig
-from vsc_plant.tyre import Tyre, load_tyre_set
+from vsc_plant.tyre import Tyre, combined_at, load_tyre_set
 from vsc_plant.vehicle import load_preset
 
 
@@ -40,7 +41,7 @@ def same(a: float, b: float) -> bool:
 
 
 # ---------------------------------------------------------------------------------------------
-# Tyre: combined_fused against combined
+# Tyre: combined_at against combined
 # ---------------------------------------------------------------------------------------------
 
 _K = load_tyre_set('tno_205_60R15')
@@ -63,13 +64,13 @@ LOADS = (-500.0, 0.0, 1e-6, 1.0, 300.0, 2200.0, 3800.0, 4000.0, 5500.0, 9000.0, 
 
 def assert_fused_equals_combined(tyre: Tyre, kappa: float, alpha: float, fz: float) -> None:
     want = tyre.combined(kappa, alpha, fz)
-    got = tyre.combined_fused(kappa, alpha, fz)
+    got = combined_at(kappa, alpha, tyre.at_load(fz))
     assert len(got) == 3 and all(same(g, w) for g, w in zip(got, want)), (kappa, alpha, fz,
                                                                            got, want)
 
 
 @pytest.mark.parametrize('tyre', TYRES, ids=('shipped', 'scaled', 'scaled-up', 'shifts'))
-def test_combined_fused_equals_combined_on_a_grid(tyre):
+def test_combined_at_equals_combined_on_a_grid(tyre):
     for fz in LOADS:
         for kappa in KAPPAS:
             for alpha in ALPHAS:
@@ -79,11 +80,11 @@ def test_combined_fused_equals_combined_on_a_grid(tyre):
 @settings(max_examples=3000, deadline=None)
 @given(kappa=st.floats(-3.0, 3.0), alpha=st.floats(-1.56, 1.56), fz=st.floats(-1000.0, 20000.0),
        which=st.integers(0, len(TYRES) - 1))
-def test_combined_fused_equals_combined_property(kappa, alpha, fz, which):
+def test_combined_at_equals_combined_property(kappa, alpha, fz, which):
     assert_fused_equals_combined(TYRES[which], kappa, alpha, fz)
 
 
-def test_combined_fused_propagates_nan_like_combined():
+def test_combined_at_propagates_nan_like_combined():
     nan = math.nan
     for tyre in TYRES:
         for args in ((nan, 0.1, 4000.0), (-0.1, nan, 4000.0), (-0.1, 0.1, nan), (nan, nan, nan)):
@@ -92,7 +93,7 @@ def test_combined_fused_propagates_nan_like_combined():
 
 def test_linear_tyre_has_no_combined_model_either_way():
     with pytest.raises(ValueError, match='combined'):
-        LinearTyre(1e5).combined_fused(0.1, 0.1, 4000.0)
+        LinearTyre(1e5).combined_at(0.1, 0.1, 4000.0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -108,32 +109,43 @@ def reference_normal_loads(m, phi, phi_dot, ax, ay):
             max(0.0, r0 + dl - dr), max(0.0, r0 + dl + dr))
 
 
-def reference_derivatives(m, x, delta, drive, brake, ax_held, ay_held, spin_dir=None):
-    """VehicleModel.derivatives before the fast path; returns (dx, per-wheel outputs)."""
+def reference_held(m, x, delta, ax_held, ay_held):
+    """VehicleModel.held without the hoisting: per wheel (fz, steer), from the state at the
+    start of the step."""
+    fz = reference_normal_loads(m, x[PHI], x[P], ax_held, ay_held)
+    held = []
+    for i in range(4):
+        c_i = m.compliance[i]
+        fy0 = m.tyres[i].fy0(x[12 + i], fz[i]) if c_i != 0.0 else 0.0
+        steer = c_i * fy0 + m.roll_steer[i] * x[PHI]
+        if i < 2:
+            steer += delta
+        held.append((fz[i], steer))
+    return held
+
+
+def reference_derivatives(m, x, delta, drive, brake, ax_held, ay_held, spin_dir=None,
+                          held=None):
+    """VehicleModel.derivatives written plainly, with the loads and steer angles ``held``
+    (by default those of ``x``); returns (dx, per-wheel outputs)."""
     if spin_dir is None:
         spin_dir = VehicleModel.spin_directions(x)
+    if held is None:
+        held = reference_held(m, x, delta, ax_held, ay_held)
     u, v, r, phi, p = x[U], x[V], x[R], x[PHI], x[P]
-    fz = reference_normal_loads(m, phi, p, ax_held, ay_held)
     vfloor, re, inv_iw, f_rr = m.v_floor, m.re, m.inv_Iw, m.f_rr
     combined = m.combined
     sum_fx = sum_fy = sum_mz = 0.0
     dx = [0.0] * N_STATES
     per_wheel = []
-    wheels = [(i, m.tyres[i], m.x_pos[i], m.y_pos[i], m.c_sigma[i], 1.0 / m.sigma[i],
-               m.roll_steer[i], m.compliance[i], i < 2) for i in range(4)]
-    for i, tyre, xi, yi, c_sigma, inv_sigma, roll_steer, c_i, front in wheels:
-        fzi = fz[i]
+    wheels = [(i, m.tyres[i], m.x_pos[i], m.y_pos[i], m.c_sigma[i], 1.0 / m.sigma[i])
+              for i in range(4)]
+    for i, tyre, xi, yi, c_sigma, inv_sigma in wheels:
+        fzi, steer = held[i]
         alpha = x[12 + i]
         omega = x[8 + i]
         vxb = u - r * yi
         vyb = v + r * xi
-        if combined:
-            fy0 = tyre.fy0(alpha, fzi) if c_i != 0.0 else 0.0
-        else:
-            fy0, mz = tyre.fy0_mz0(alpha, fzi)
-        steer = c_i * fy0 + roll_steer * phi
-        if front:
-            steer += delta
         if steer != 0.0:
             cs, sn = math.cos(steer), math.sin(steer)
             vx = vxb * cs + vyb * sn
@@ -148,7 +160,7 @@ def reference_derivatives(m, x, delta, drive, brake, ax_held, ay_held, spin_dir=
             fx, fy, mz = tyre.combined(kappa, alpha, fzi)
         else:
             fx = tyre.linear_fx(kappa, fzi, c_sigma)
-            fy = fy0
+            fy, mz = tyre.fy0(alpha, fzi), tyre.mz0(alpha, fzi)
         dx[12 + i] = denom * inv_sigma * (alpha_kin - alpha)
         t_net = drive[i] - fx * re
         t_res = brake[i] + f_rr * fzi
@@ -195,14 +207,16 @@ def reference_derivatives(m, x, delta, drive, brake, ax_held, ay_held, spin_dir=
     dx[R] = r_dot
     dx[PHI] = p
     dx[P] = phi_ddot
+    fz = tuple(fzi for fzi, _ in held)
     outputs = (u_dot - r * v, v_dot + r * u, r_dot, phi_ddot, fz) + tuple(zip(*per_wheel))
     return dx, outputs
 
 
 def reference_step(m, x, dt, delta, drive, brake, ax_held, ay_held):
     def f(y):
-        return reference_derivatives(m, y, delta, drive, brake, ax_held, ay_held, d)[0]
+        return reference_derivatives(m, y, delta, drive, brake, ax_held, ay_held, d, held)[0]
     d = VehicleModel.spin_directions(x)
+    held = reference_held(m, x, delta, ax_held, ay_held)     # loads, steer: held over the step
     k1 = f(x)
     h2 = 0.5 * dt
     k2 = f([xi + h2 * ki for xi, ki in zip(x, k1)])
@@ -320,9 +334,9 @@ def test_derivatives_equal_the_reference_at_random_states(data, model, steer_on)
     assert all(same(a, b) for a, b in zip(got, want)), (got, want)
 
 
-def test_replaced_tyres_without_a_fused_call_still_work():
-    """replace_tyres takes any object with the LinearTyre interface; one that has only the
-    readable ``combined`` is used through it."""
+def test_replaced_tyres_without_the_at_load_calls_still_work():
+    """replace_tyres takes any object with the readable tyre interface; one that has only
+    ``fy0`` and ``combined`` (no ``at_load``) is called with the load itself."""
     class OnlyCombined:
         def __init__(self, tyre):
             self.t = tyre

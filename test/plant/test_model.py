@@ -237,9 +237,10 @@ def test_bad_simulation_values_are_refused():
 
 def test_the_1ms_step_error_is_small_and_first_order(bench_module):
     """Against a run at 1/16 ms: at 1 ms the yaw rate is within 0.5 % of its peak, and the
-    error halves with the step. Held over each step are the inputs and the accelerations
-    of the load transfer (a one-step lag): that makes the whole scheme first order, whatever
-    the RK4 inside (README, "Accuracy of the step"; bench/step_accuracy.py prints the table)."""
+    error halves with the step. Held over each step are the inputs, the normal loads and
+    steer angles (from the state at its start) and the accelerations of the load transfer (a
+    one-step lag): that makes the whole scheme first order, whatever the RK4 inside (README,
+    "Accuracy of the step"; bench/step_accuracy.py prints the table)."""
     yaw_rates = bench_module('step_accuracy').yaw_rates
     ref = yaw_rates(0.0625e-3, 'linear')
     peak = max(abs(r) for r in ref)

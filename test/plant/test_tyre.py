@@ -556,20 +556,64 @@ def test_tyre_refuses_sets_in_another_sign_convention(k, changes, channel):
         Tyre(_with(k, **changes))
 
 
+def _readable_at_load(tyre, fz):
+    """Tyre.at_load from the readable factor functions: B = BCD / (C D), or B = D = 0."""
+    fz_kn = fz * 1e-3
+    if fz_kn <= 0.0:
+        return None
+    out = ()
+    for bcd, c, d, e_pos, e_neg, sh, sv in (tyre._longitudinal(fz_kn), tyre._lateral(fz_kn),
+                                           tyre._aligning(fz_kn)):
+        out += (0.0, c, 0.0) if c * d == 0.0 else (bcd / (c * d), c, d)
+        out += (e_pos, e_neg, sh, sv)
+    return out
+
+
+@pytest.mark.parametrize('changes', [
+    {},
+    dict(a8=0.05, a9=-0.3, a11=5.0, a12=-20.0, a17=0.3, c11=0.2, c12=0.1, c14=0.3, c15=-0.5,
+         c20=0.2, b9=0.03, b10=-0.1, b11=2.0, b12=-10.0, b13=0.05),
+    dict(a1=-100.0, a2=700.0),        # D of Fy is 0 at 7 kN
+], ids=['shipped', 'shifts+asymmetry', 'vanishing-peak'])
+def test_tyre_at_a_load_is_the_readable_factors(k, changes):
+    """Tyre.at_load writes the three factor functions out; it must give their numbers, bit
+    for bit (repr), at every load, a lifted wheel (None) and NaN included."""
+    tyre = Tyre(_with(k, **changes), cornering_scale=1.15, mu=1.0 if 'a1' in changes else 0.7)
+    for fz in (-10.0, 0.0, 1e-6, 500.0, 2200.0, 3800.0, 7000.0, 30000.0, math.nan):
+        got = tyre.at_load(fz)
+        assert repr(got) == repr(_readable_at_load(tyre, fz)), fz
+        assert got is None or len(got) == 21
+    if 'a1' in changes:
+        assert tyre.at_load(7000.0)[8:10] == (tyre._cy, 0.0)   # C, D of Fy: the D = 0 branch
+
+
 @pytest.mark.parametrize('changes', [
     {},
     # shifts and curvature asymmetry (none in the shipped set), so every branch is taken
     dict(a8=0.05, a9=-0.3, a11=5.0, a12=-20.0, a17=0.3, c11=0.2, c12=0.1, c14=0.3, c15=-0.5,
          c20=0.2),
-], ids=['shipped', 'shifts+asymmetry'])
-def test_fused_pure_slip_calls_equal_the_separate_curves(k, changes):
-    """The plant's hot path uses fy0_mz0 (linear longitudinal model) and fy0_fused (the
-    compliance steer's force in the combined model); they must be exactly fy0 and mz0, at any
-    load, a lifted wheel and NaN included (repr: bit for bit, the sign of zero too, and NaN
-    matches NaN)."""
-    tyre = Tyre(_with(k, **changes), cornering_scale=1.15, mu=0.7)
+    # a peak factor D of Fy that vanishes at 7 kN (D = Fz (700 - 100 Fz)): the curve is Sv there
+    dict(a1=-100.0, a2=700.0, a11=5.0, a12=-20.0),
+], ids=['shipped', 'shifts+asymmetry', 'vanishing-peak'])
+def test_pure_slip_at_a_load_equals_the_readable_curves(k, changes):
+    """The plant's hot path takes the tyre at a load (Tyre.at_load) and evaluates fy0_mz0_at
+    (linear longitudinal model), fy0_at (the compliance steer's force) and linear_fx_at on it;
+    they must be exactly fy0, mz0 and linear_fx, at any load, a lifted wheel and NaN included
+    (repr: bit for bit, the sign of zero too, and NaN matches NaN)."""
+    vanishing = 'a1' in changes
+    # (mu = 1 there: mu scales D, and 0.7 times the coefficients would leave D ~ 1e-13 at 7 kN)
+    tyre = Tyre(_with(k, **changes), cornering_scale=1.15, mu=1.0 if vanishing else 0.7)
+    if vanishing:
+        assert tyre._lateral(7.0)[2] == 0.0          # the D = 0 branch is taken below
     for fz in (0.0, -10.0, 500.0, 2200.0, 3800.0, 7000.0, math.nan):
-        for alpha in (-0.5, -0.05, 0.0, 0.01, 0.2, 1.2, math.nan):
+        at = tyre.at_load(fz)
+        assert (at is None) == (fz <= 0.0)
+        for alpha in (-0.5, -0.05, 0.0, -0.0, 0.01, 0.2, 1.2, math.nan):
             fy, mz = tyre.fy0(alpha, fz), tyre.mz0(alpha, fz)
             assert repr(tyre.fy0_mz0(alpha, fz)) == repr((fy, mz)), (fz, alpha)
-            assert repr(tyre.fy0_fused(alpha, fz)) == repr(fy), (fz, alpha)
+            assert repr(tyre.fy0_mz0_at(alpha, at)) == repr((fy, mz)), (fz, alpha)
+            assert repr(tyre.fy0_at(alpha, at)) == repr(fy), (fz, alpha)
+        for kappa in (-1.0, -0.2, -0.01, 0.0, -0.0, 0.03, 0.5, math.nan):
+            for c_sigma in (0.0, 8.1e4):
+                assert (repr(tyre.linear_fx_at(kappa, at, c_sigma))
+                        == repr(tyre.linear_fx(kappa, fz, c_sigma))), (fz, kappa, c_sigma)

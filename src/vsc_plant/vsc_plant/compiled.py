@@ -2,9 +2,11 @@
 
 What it is: :meth:`vsc_plant.model.VehicleModel.step` (classical RK4, spin directions fixed
 at the start of the step, wheel-lock clamp, psi wrapped with ``math.remainder``) written as one
-``@numba.njit`` kernel, with the derivative evaluation, the normal loads and the tyre curves
-(``Tyre.fy0``/``fy0_mz0``, ``linear_fx``, ``combined_fused``, :class:`LinearTyre`) as njit
-helpers inlined into it. Selected with the plant's ``backend: numba``; nothing else in
+``@numba.njit`` kernel, with what a step holds (``VehicleModel.held``: the normal loads and
+steer angles), the derivative evaluation and the tyre curves (``Tyre.fy0``/``fy0_mz0``,
+``linear_fx``, ``combined``, :class:`LinearTyre`) as njit helpers inlined into it. The curves
+take the load and compute its factors in every call, where the Python step takes them once per
+step (``Tyre.at_load``): the same operations on the same numbers, so the same bits. Selected with the plant's ``backend: numba``; nothing else in
 ``vsc_plant`` imports this module, so the rest works without numba.
 
 The reference is the Python :class:`VehicleModel`: every operation here is the one of its hot
@@ -335,7 +337,7 @@ def _linear_fx(t, kappa, fz, slip_stiffness, body):
 
 @_jit
 def _combined(t, kappa, alpha, fz, body):
-    """Tyre.combined_fused (and Tyre.combined): (Fx, Fy, Mz) under combined slip."""
+    """Tyre.combined (and vsc_plant.tyre.combined_at): (Fx, Fy, Mz) under combined slip."""
     fz_kn = fz * body[B_KN]
     if fz_kn <= 0.0:
         return 0.0, 0.0, 0.0
@@ -419,15 +421,42 @@ def _normal_loads(phi, phi_dot, ax, ay, body):
 
 
 @_jit
-def _derivatives(x, inputs, spin_dir, wheels, tyres, body, dx):
-    """VehicleModel.derivatives into ``dx`` (every element written)."""
-    delta = inputs[I_DELTA]
+def _held(x, inputs, wheels, tyres, body, fz, steer, cs, sn):
+    """VehicleModel.held into ``fz``, ``steer``, ``cs``, ``sn`` (four wheels each)."""
+    phi = x[6]
+    loads = _normal_loads(phi, x[7], inputs[I_AX], inputs[I_AY], body)
+    for i in range(4):
+        w = wheels[i]
+        t = tyres[i]
+        c_i = w[W_COMPL]
+        fzi = loads[i]
+        fz[i] = fzi
+        if c_i == 0.0:
+            fy0 = 0.0
+        elif w[W_LINEAR] != 0.0:
+            fy0 = t[T_C_ALPHA] * x[12 + i]
+        else:
+            fy0 = _fy0(t, x[12 + i], fzi, body)
+        st = c_i * fy0 + w[W_ROLL] * phi
+        if w[W_FRONT] != 0.0:
+            st += inputs[I_DELTA]
+        steer[i] = st
+        if st != 0.0:
+            cs[i] = py_cos(st)
+            sn[i] = py_sin(st)
+        else:
+            cs[i] = 1.0
+            sn[i] = 0.0
+
+
+@_jit
+def _derivatives(x, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, dx):
+    """VehicleModel._rates into ``dx`` (every element written), with what _held holds."""
     u = x[3]
     v = x[4]
     r = x[5]
     phi = x[6]
     p = x[7]
-    fz = _normal_loads(phi, p, inputs[I_AX], inputs[I_AY], body)
     vfloor = body[B_VFLOOR]
     re = body[B_RE]
     inv_iw = body[B_INV_IW]
@@ -441,32 +470,17 @@ def _derivatives(x, inputs, spin_dir, wheels, tyres, body, dx):
         t = tyres[i]
         xi = w[W_X]
         yi = w[W_Y]
-        c_i = w[W_COMPL]
         linear_tyre = w[W_LINEAR] != 0.0
         fzi = fz[i]
+        csi = cs[i]
+        sni = sn[i]
         alpha = x[12 + i]
         vxb = u - r * yi
         vyb = v + r * xi
-        mz = 0.0
-        if combined:
-            # (a LinearTyre with combined is refused by CompiledModel)
-            fy0 = _fy0(t, alpha, fzi, body) if c_i != 0.0 else 0.0
-        elif linear_tyre:
-            fy0 = t[T_C_ALPHA] * alpha
-            mz = 0.0
+        if steer[i] != 0.0:
+            vx = vxb * csi + vyb * sni
+            vy = vyb * csi - vxb * sni
         else:
-            fy0, mz = _fy0_mz0(t, alpha, fzi, body)
-        steer = c_i * fy0 + w[W_ROLL] * phi
-        if w[W_FRONT] != 0.0:
-            steer += delta
-        if steer != 0.0:
-            cs = py_cos(steer)
-            sn = py_sin(steer)
-            vx = vxb * cs + vyb * sn
-            vy = vyb * cs - vxb * sn
-        else:
-            cs = 1.0
-            sn = 0.0
             vx = vxb
             vy = vyb
         vabs = vx if vx >= 0.0 else -vx
@@ -474,13 +488,15 @@ def _derivatives(x, inputs, spin_dir, wheels, tyres, body, dx):
         kappa = (x[8 + i] * re - vx) / denom
         alpha_kin = -py_atan2(vy, vabs)
         if combined:
+            # (a LinearTyre with combined is refused by CompiledModel)
             fx, fy, mz = _combined(t, kappa, alpha, fzi, body)
         elif linear_tyre:
             fx = w[W_C_SIGMA] * kappa
-            fy = fy0
+            fy = t[T_C_ALPHA] * alpha
+            mz = 0.0
         else:
             fx = _linear_fx(t, kappa, fzi, w[W_C_SIGMA], body)
-            fy = fy0
+            fy, mz = _fy0_mz0(t, alpha, fzi, body)
         dx[12 + i] = denom * w[W_INV_SIGMA] * (alpha_kin - alpha)
         t_net = inputs[I_DRIVE + i] - fx * re
         t_res = inputs[I_BRAKE + i] + f_rr * fzi
@@ -493,8 +509,8 @@ def _derivatives(x, inputs, spin_dir, wheels, tyres, body, dx):
             dx[8 + i] = (t_net - math.copysign(t_res, t_net)) * inv_iw
         else:
             dx[8 + i] = 0.0                    # held locked
-        fxb = fx * cs - fy * sn
-        fyb = fx * sn + fy * cs
+        fxb = fx * csi - fy * sni
+        fyb = fx * sni + fy * csi
         sum_fx += fxb
         sum_fy += fyb
         sum_mz += xi * fyb - yi * fxb + mz
@@ -550,17 +566,22 @@ def rk4_step(x, inputs, wheels, tyres, body):
     k3 = np.empty(16)
     k4 = np.empty(16)
     xs = np.empty(16)
-    _derivatives(x, inputs, spin_dir, wheels, tyres, body, k1)
+    fz = np.empty(4)
+    steer = np.empty(4)
+    cs = np.empty(4)
+    sn = np.empty(4)
+    _held(x, inputs, wheels, tyres, body, fz, steer, cs, sn)
+    _derivatives(x, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, k1)
     h2 = 0.5 * dt
     for j in range(16):
         xs[j] = x[j] + h2 * k1[j]
-    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, k2)
+    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, k2)
     for j in range(16):
         xs[j] = x[j] + h2 * k2[j]
-    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, k3)
+    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, k3)
     for j in range(16):
         xs[j] = x[j] + dt * k3[j]
-    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, k4)
+    _derivatives(xs, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, k4)
     h6 = dt / 6.0
     new = np.empty(16)
     for j in range(16):

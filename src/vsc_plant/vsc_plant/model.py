@@ -19,7 +19,9 @@ State vector (one list of floats, indices below; SI units, REP-103 body axes)::
 
 Inputs (held over one step): road-wheel steer angle delta of the front wheels, four drive
 torques, four brake torques (magnitudes >= 0), and the body accelerations used for load
-transfer (see "Normal loads").
+transfer (see "Normal loads"). The algebraic quantities, the normal loads and the steer angles
+of the four wheels, are evaluated at the start of each step and held over it too
+(:meth:`VehicleModel.held`; "Held over the step" below).
 
 Derivation (Lagrange's equations in body axes, paper eq. 1, after Pacejka, "Tire and Vehicle
 Dynamics", 2nd ed., 2005, sect. 1.3)
@@ -86,8 +88,9 @@ speeds in the denominators are floored at ``min_slip_speed`` so that standstill 
 wheels never divide by zero.
 
 Roll steer and compliance steer (eq. 4): Dd_i = c_i Fy_i + eps_i phi. The paper writes
-c_i C_alpha,i alpha_i, the linear-tyre value of Fy_i; the Magic Formula force is used here so
-that compliance steer follows the force that really deflects the suspension.
+c_i C_alpha,i alpha_i, the linear-tyre value of Fy_i; the Magic Formula force (pure slip, at the
+transient slip angle, a state) is used here so that compliance steer follows the force that
+really deflects the suspension, and saturates with it.
 
 Wheel spin (eq. 5): I_p omega_dot_i = M_drive,i - M_brake,i - Fx_i r_e, with the brake (and
 rolling resistance f_r Fz r_e) a friction moment: it opposes rotation and can stop a wheel but
@@ -97,13 +100,23 @@ at zero (:meth:`VehicleModel.step`).
 
 Normal loads (not printed in the paper): static loads plus longitudinal transfer
 m h_cg a_x / L and, per axle, lateral transfer (K_phi,axle phi + C_phi,axle phi_dot +
-m' (l/L) h_rc a_y + m_u h_u a_y) / t. The roll-stiffness part follows the roll state; the
-acceleration parts use the body accelerations of the previous step, held over the step
-(a lag of one step, 1 ms by default, far below the pitch and heave time constants of about
-0.1 s that an 8-DOF model leaves out; it avoids an algebraic loop between loads and forces).
-This lag, and the inputs held over the step, make the step first order overall: at 1 ms the
-yaw rate of the paper's step is within 0.2 % of its peak of a 1/16 ms run, and halving dt
-halves the error (README "Accuracy of the step"; test_model.py).
+m' (l/L) h_rc a_y + m_u h_u a_y) / t. The roll-stiffness parts use the roll state at the start
+of the step; the acceleration parts use the body accelerations of the previous step (a lag of
+one step, 1 ms by default, far below the pitch and heave time constants of about 0.1 s that an
+8-DOF model leaves out; it avoids an algebraic loop between loads and forces).
+
+Held over the step. The inputs, the normal loads and the steer angles (road wheel, roll and
+compliance steer) are taken at the start of each step and held over its four RK4 stages, which
+integrate the states. Loads and steer angles are algebraic functions of the states, not states:
+held, they change from step to step instead of from stage to stage, and each wheel's tyre
+factors that depend only on its load are computed once per step (``Tyre.at_load``). The
+holds, with the acceleration lag above, make the step first order overall: at 1 ms the yaw rate
+of the paper's step is within 0.21 % of its peak of a 1/16 ms run, that of an FMVSS 126 sine
+with dwell within 0.45 %, and halving dt halves the error (README "Accuracy of the step",
+``bench/step_accuracy.py``; test_model.py). Holding the loads and steer angles as well as the
+accelerations (up to 8d3a8ca they were evaluated in every stage) left the paper step's error
+as it was and raised the sine with dwell's from 0.38 to 0.45 %, for a quarter fewer
+instructions in the every-feature step.
 """
 from __future__ import annotations
 
@@ -148,6 +161,11 @@ class ModelOptions:
     tyre_model: str = 'mf94'              # 'linear': the design model's tyres (see LinearTyre)
 
 
+def _the_load(fz: float) -> float:
+    """The "tyre at load" of a tyre with only the readable interface: the load itself."""
+    return fz
+
+
 class LinearTyre:
     """Linear tyre of the 2-DOF design model: Fy = C_alpha alpha, Fx = C_sigma kappa, Mz = 0.
 
@@ -175,7 +193,16 @@ class LinearTyre:
     def combined(self, kappa: float, alpha: float, fz: float) -> tuple[float, float, float]:
         raise ValueError("the linear tyre has no combined-slip model: use longitudinal_model 'linear'")
 
-    combined_fused = combined
+    # The at-load interface of Tyre (see VehicleModel.held): nothing here depends on the load,
+    # so the tyre at a load is the load itself.
+    @staticmethod
+    def at_load(fz: float) -> float:
+        return fz
+
+    fy0_at = fy0
+    fy0_mz0_at = fy0_mz0
+    linear_fx_at = linear_fx
+    combined_at = combined
 
 
 @dataclass
@@ -199,13 +226,14 @@ class Outputs:
 class VehicleModel:
     """The 8-DOF vehicle with four Magic Formula '94 transient tyres (see module docstring).
 
-    Construction precomputes every constant; :meth:`derivatives` and :meth:`step` work on
-    plain lists of floats and allocate nothing but their result lists. They are the hot path
-    (performance target: one RK4 step <= 40 us): constants are read into locals once per call,
-    the tyres are called through their fused methods (``Tyre.fy0_mz0``, ``Tyre.fy0_fused``,
-    ``Tyre.combined_fused``), and every operation is kept in the order of the readable
-    formulation, so that ``test/plant/test_fast_path.py`` can hold the results bit-identical
-    to it.
+    Construction precomputes every constant; :meth:`held`, :meth:`derivatives` and
+    :meth:`step` work on plain lists of floats. They are the hot path (performance target: one
+    RK4 step <= 40 us): constants are read into locals once per call, what a step holds (loads,
+    the tyres at those loads, steer angles and their cosines) is computed once per step
+    (:meth:`held`), the tyres are called through their at-load functions (``Tyre.at_load``,
+    ``fy0_at``, ``fy0_mz0_at``, ``linear_fx_at``, ``combined_at``), and every operation is kept
+    in the order of the readable formulation, so that ``test/plant/test_fast_path.py`` can hold
+    the results bit-identical to it.
     """
 
     def __init__(self, vehicle: VehicleParams, options: ModelOptions = ModelOptions()) -> None:
@@ -276,19 +304,26 @@ class VehicleModel:
         self._build_wheels()
 
     def _build_wheels(self) -> None:
-        # per-wheel constants, in wheel order, unpacked once per wheel in derivatives(): the
-        # state indices of the wheel's spin and slip angle, the tyre, its pure-slip Fy and
-        # combined-slip calls (the fused ones if the tyre has them, else the readable ones),
-        # geometry and steer gains
-        wheels = []
+        # Per-wheel constants in wheel order, unpacked once per wheel: for held() the state
+        # index of the slip angle, the tyre's at_load and pure-slip Fy, and the steer gains;
+        # for _rates() the state indices, the tyre's calls, geometry and relaxation. A tyre
+        # without at_load (the readable interface of LinearTyre only) is called with the load
+        # itself in place of the tyre at load.
+        held, wheels = [], []
         for i in range(4):
             tyre = self.tyres[i]
-            pure_fy = getattr(tyre, 'fy0_fused', None) or tyre.fy0
-            combined = getattr(tyre, 'combined_fused', None) or getattr(tyre, 'combined', None)
-            wheels.append((i, OMEGA[i], ALPHA[i], tyre, pure_fy, combined,
-                           self.x_pos[i], self.y_pos[i],
-                           self.c_sigma[i], 1.0 / self.sigma[i], self.roll_steer[i],
-                           self.compliance[i], i < 2))
+            if hasattr(tyre, 'at_load'):
+                calls = (tyre.at_load, tyre.fy0_at, tyre.fy0_mz0_at, tyre.linear_fx_at,
+                         tyre.combined_at)
+            else:
+                calls = (_the_load, tyre.fy0, getattr(tyre, 'fy0_mz0', None),
+                         getattr(tyre, 'linear_fx', None), getattr(tyre, 'combined', None))
+            at_load, fy0_at, fy0_mz0_at, linear_fx_at, combined_at = calls
+            held.append((i, ALPHA[i], at_load, fy0_at, self.roll_steer[i], self.compliance[i],
+                         i < 2))
+            wheels.append((i, OMEGA[i], ALPHA[i], fy0_mz0_at, linear_fx_at, combined_at,
+                           self.x_pos[i], self.y_pos[i], self.c_sigma[i], 1.0 / self.sigma[i]))
+        self._held_wheels = tuple(held)
         self._wheels = tuple(wheels)
 
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
@@ -331,11 +366,40 @@ class VehicleModel:
         return ((a > 0.0) - (a < 0.0), (b > 0.0) - (b < 0.0),
                 (c > 0.0) - (c < 0.0), (d > 0.0) - (d < 0.0))
 
+    def held(self, x: Sequence[float], delta: float, ax_held: float, ay_held: float
+             ) -> list[tuple]:
+        """What a step from state ``x`` holds, per wheel: (fz, the tyre at fz, steer angle,
+        its cosine, its sine).
+
+        The normal loads (from the roll state of ``x`` and the held body accelerations) and
+        the steer angles (road-wheel angle ``delta`` at the front, roll and compliance steer,
+        eq. 4) are algebraic, not states: they are evaluated at the start of the step and held
+        over its four stages, as ``delta`` itself is (see the module docstring).
+        """
+        phi = x[PHI]
+        fz = self.normal_loads(phi, x[P], ax_held, ay_held)
+        held = []
+        for i, i_alpha, at_load, fy0_at, roll_steer, c_i, front in self._held_wheels:
+            fzi = fz[i]
+            at = at_load(fzi)
+            # roll and compliance steer (eq. 4); the compliance follows the pure-slip lateral
+            # force at the transient slip angle, a state, so there is no algebraic loop
+            fy0 = fy0_at(x[i_alpha], at) if c_i != 0.0 else 0.0
+            steer = c_i * fy0 + roll_steer * phi
+            if front:
+                steer += delta
+            if steer != 0.0:
+                held.append((fzi, at, steer, _cos(steer), _sin(steer)))
+            else:
+                held.append((fzi, at, steer, 1.0, 0.0))
+        return held
+
     def derivatives(self, x: Sequence[float], delta: float, drive: Sequence[float],
                     brake: Sequence[float], ax_held: float, ay_held: float,
                     out: Outputs | None = None,
                     spin_dir: Sequence[int] | None = None) -> list[float]:
-        """dx/dt for state ``x`` under held inputs; fills ``out`` with forces if given.
+        """dx/dt at state ``x`` under held inputs, with the loads and steer angles of ``x``
+        (as in the first stage of a step from ``x``); fills ``out`` with forces if given.
 
         ``spin_dir`` fixes the direction in which the brake and rolling-resistance moments act
         (the sign of each wheel's spin at the start of the step, see :meth:`step`); by
@@ -343,8 +407,14 @@ class VehicleModel:
         """
         if spin_dir is None:
             spin_dir = self.spin_directions(x)
+        return self._rates(x, drive, brake, self.held(x, delta, ax_held, ay_held), spin_dir,
+                           out)
+
+    def _rates(self, x: Sequence[float], drive: Sequence[float], brake: Sequence[float],
+               held: tuple, spin_dir: Sequence[int], out: Outputs | None = None
+               ) -> list[float]:
+        """dx/dt at ``x`` with what a step holds (:meth:`held`): one stage of :meth:`step`."""
         u, v, r, phi, p = x[U], x[V], x[R], x[PHI], x[P]
-        fz = self.normal_loads(phi, p, ax_held, ay_held)
         vfloor = self.v_floor
         re = self.re
         inv_iw = self.inv_Iw
@@ -354,37 +424,26 @@ class VehicleModel:
         dx = [0.0] * N_STATES
         if out is not None:
             per_wheel = []
-        for (i, i_omega, i_alpha, tyre, tyre_fy0, tyre_combined, xi, yi, c_sigma, inv_sigma,
-             roll_steer, c_i, front) in self._wheels:
-            fzi = fz[i]
+        for ((i, i_omega, i_alpha, tyre_fy0_mz0, tyre_linear_fx, tyre_combined, xi, yi,
+              c_sigma, inv_sigma), (fzi, at, steer, cs, sn)) in zip(self._wheels, held):
             alpha = x[i_alpha]
-            # wheel-centre velocity in body axes
+            # wheel-centre velocity in body axes, then along and across the wheel
             vxb = u - r * yi
             vyb = v + r * xi
-            # roll and compliance steer (eq. 4); the compliance follows the pure-slip lateral
-            # force at the transient slip angle, a state, so there is no algebraic loop
-            if combined:
-                fy0 = tyre_fy0(alpha, fzi) if c_i != 0.0 else 0.0   # Tyre.fy0, fused
-            else:
-                fy0, mz = tyre.fy0_mz0(alpha, fzi)
-            steer = c_i * fy0 + roll_steer * phi
-            if front:
-                steer += delta
             if steer != 0.0:
-                cs, sn = _cos(steer), _sin(steer)
-                vx = vxb * cs + vyb * sn          # along the wheel
-                vy = vyb * cs - vxb * sn          # across the wheel
+                vx = vxb * cs + vyb * sn
+                vy = vyb * cs - vxb * sn
             else:
-                cs, sn, vx, vy = 1.0, 0.0, vxb, vyb
+                vx, vy = vxb, vyb
             vabs = vx if vx >= 0.0 else -vx
             denom = vabs if vabs > vfloor else vfloor
             kappa = (x[i_omega] * re - vx) / denom                             # eq. 7
             alpha_kin = -_atan2(vy, vabs)                                      # eq. 3 (kinematic)
             if combined:
-                fx, fy, mz = tyre_combined(kappa, alpha, fzi)   # Tyre.combined, fused
+                fx, fy, mz = tyre_combined(kappa, alpha, at)    # Tyre.combined at the load
             else:
-                fx = tyre.linear_fx(kappa, fzi, c_sigma)                      # eq. 6
-                fy = fy0
+                fy, mz = tyre_fy0_mz0(alpha, at)                # Tyre.fy0, mz0 at the load
+                fx = tyre_linear_fx(kappa, at, c_sigma)                       # eq. 6
             # transient slip (eq. 3): alpha_dot = |v_x| / sigma (alpha_kin - alpha)
             dx[i_alpha] = denom * inv_sigma * (alpha_kin - alpha)
             # wheel spin (eq. 5); brake and rolling resistance oppose rotation only
@@ -442,7 +501,7 @@ class VehicleModel:
         if out is not None:
             out.ax, out.ay = u_dot - r * v, v_dot + r * u
             out.r_dot, out.phi_ddot = r_dot, phi_ddot
-            out.fz = fz
+            out.fz = (held[0][0], held[1][0], held[2][0], held[3][0])
             (out.fx, out.fy, out.mz, out.kappa, out.alpha_kin, out.steer,
              out.brake) = zip(*per_wheel)
         return dx
@@ -451,6 +510,9 @@ class VehicleModel:
              brake: Sequence[float], ax_held: float, ay_held: float) -> list[float]:
         """One classical RK4 step of length dt with the inputs held; returns the new state.
 
+        The inputs, the normal loads and the steer angles (:meth:`held`) are held over the
+        four stages.
+
         The friction moments (brake, rolling resistance) act against the spin direction at the
         start of the step in all four stages, so the stages do not chatter about zero spin.
         After the step a wheel whose spin changed sign is set to exactly zero (locked): only
@@ -458,16 +520,17 @@ class VehicleModel:
         moment cannot reverse it (the stack does not model reversing). A wheel that started
         the step held locked (zero spin, zero spin acceleration) stays at exactly zero.
         """
-        f = self.derivatives
+        f = self._rates
         d = self.spin_directions(x)
-        k1 = f(x, delta, drive, brake, ax_held, ay_held, None, d)
+        held = self.held(x, delta, ax_held, ay_held)
+        k1 = f(x, drive, brake, held, d)
         h2 = 0.5 * dt
         x2 = [xi + h2 * ki for xi, ki in zip(x, k1)]
-        k2 = f(x2, delta, drive, brake, ax_held, ay_held, None, d)
+        k2 = f(x2, drive, brake, held, d)
         x3 = [xi + h2 * ki for xi, ki in zip(x, k2)]
-        k3 = f(x3, delta, drive, brake, ax_held, ay_held, None, d)
+        k3 = f(x3, drive, brake, held, d)
         x4 = [xi + dt * ki for xi, ki in zip(x, k3)]
-        k4 = f(x4, delta, drive, brake, ax_held, ay_held, None, d)
+        k4 = f(x4, drive, brake, held, d)
         h6 = dt / 6.0
         new = [xi + h6 * (a + 2.0 * b + 2.0 * c + d)
                for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]

@@ -53,11 +53,13 @@ residual torque.
 Combined slip: see :meth:`Tyre.combined`.
 
 Cost (HOT PATH: 4 tyres x 4 RK4 stages x 1000 steps per simulated second): everything that
-depends only on the coefficients and the scaling factors is folded at construction; a call does
-plain float arithmetic and math-module functions and allocates only small tuples. The plant calls
-the fused methods :meth:`Tyre.fy0_mz0` and :meth:`Tyre.combined_fused`, which write the factor
-functions and the curve out in one body; the readable :meth:`Tyre.fy0`, :meth:`Tyre.mz0` and
-:meth:`Tyre.combined` are their references, and the tests hold the two bit-identical.
+depends only on the coefficients and the scaling factors is folded at construction. The plant
+holds each wheel's load over an RK4 step, so it takes the load-dependent factors once per wheel
+and step (:meth:`Tyre.at_load`) and evaluates the curves at them in every stage
+(:func:`fy0_at`, :func:`fy0_mz0_at`, :func:`linear_fx_at`, :func:`combined_at`: plain float
+arithmetic and math-module calls, the curve written out in each body). The readable
+:meth:`Tyre.fy0`, :meth:`Tyre.mz0`, :meth:`Tyre.linear_fx` and :meth:`Tyre.combined` are their
+references, and the tests hold the two bit-identical.
 """
 from __future__ import annotations
 
@@ -556,61 +558,9 @@ class Tyre:
         return _magic(alpha * DEG_PER_RAD, self._aligning(fz_kn))
 
     def fy0_mz0(self, alpha: float, fz: float) -> tuple[float, float]:
-        """(fy0, mz0) in one call: the same two curves as :meth:`fy0` and :meth:`mz0`.
-
-        The plant's hot path (16 calls per RK4 step): :meth:`_lateral`, :meth:`_aligning` and
-        :func:`_magic` written out in one body, which saves a third of the cost of the two
-        separate calls. ``test_fused_pure_slip_calls_equal_the_separate_curves`` holds it
-        equal to them, bit for bit.
-        """
-        fz_kn = fz * KN_PER_N
-        if fz_kn <= 0.0:
-            return 0.0, 0.0
-        a = alpha * DEG_PER_RAD
-        # Fy: factors of _lateral, curve of _magic
-        c = self._cy
-        d = fz_kn * (self._dy2 * fz_kn + self._dy1)
-        cd = c * d
-        if cd == 0.0:
-            fy = self._svy1 * fz_kn + self._svy0
-        else:
-            x = a + (self._shy1 * fz_kn + self._shy0)
-            bx = self._ky * _sin(2.0 * _atan(fz_kn * self._inv_a4)) / cd * x
-            e = (self._eyp1 * fz_kn + self._eyp0) if x >= 0.0 else (self._eyn1 * fz_kn + self._eyn0)
-            fy = d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + (self._svy1 * fz_kn + self._svy0)
-        # Mz: factors of _aligning, curve of _magic
-        c = self._cz
-        d = (self._dz2 * fz_kn + self._dz1) * fz_kn
-        cd = c * d
-        if cd == 0.0:
-            return fy, self._svz1 * fz_kn + self._svz0
-        x = a + (self._shz1 * fz_kn + self._shz0)
-        bx = (self._kz2 * fz_kn + self._kz1) * fz_kn * _exp(self._kz_exp * fz_kn) / cd * x
-        e = ((self._ezp2 * fz_kn + self._ezp1) * fz_kn + self._ezp0 if x >= 0.0
-             else (self._ezn2 * fz_kn + self._ezn1) * fz_kn + self._ezn0)
-        return fy, d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + (self._svz1 * fz_kn + self._svz0)
-
-    def fy0_fused(self, alpha: float, fz: float) -> float:
-        """:meth:`fy0` in one body (the Fy half of :meth:`fy0_mz0`), bit for bit.
-
-        The plant's hot path with ``longitudinal_model='combined'`` and compliance steer (16
-        calls per RK4 step, for the force that deflects the suspension): :meth:`fy0` calls
-        :meth:`_lateral` and :func:`_magic`, this is the same computation without the two calls
-        and the factor tuple. ``test_fused_pure_slip_calls_equal_the_separate_curves`` holds it
-        equal to :meth:`fy0`.
-        """
-        fz_kn = fz * KN_PER_N
-        if fz_kn <= 0.0:
-            return 0.0
-        c = self._cy
-        d = fz_kn * (self._dy2 * fz_kn + self._dy1)
-        cd = c * d
-        if cd == 0.0:
-            return self._svy1 * fz_kn + self._svy0
-        x = alpha * DEG_PER_RAD + (self._shy1 * fz_kn + self._shy0)
-        bx = self._ky * _sin(2.0 * _atan(fz_kn * self._inv_a4)) / cd * x
-        e = (self._eyp1 * fz_kn + self._eyp0) if x >= 0.0 else (self._eyn1 * fz_kn + self._eyn0)
-        return d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + (self._svy1 * fz_kn + self._svy0)
+        """(:meth:`fy0`, :meth:`mz0`): the pair the tyre interface of the plant asks for (the
+        readable one; the plant itself calls :func:`fy0_mz0_at`)."""
+        return self.fy0(alpha, fz), self.mz0(alpha, fz)
 
     def fx0(self, kappa: float, fz: float) -> float:
         """Pure longitudinal force [N] at slip ratio ``kappa`` (fraction, negative braking,
@@ -722,8 +672,8 @@ class Tyre:
         with shifts keeps them on the pure-slip axes but gets 0 at kappa = alpha = 0.
         Valid for alpha in (-pi/2, pi/2) and kappa >= -1; finite for every finite input.
 
-        This is the readable reference; the plant calls :meth:`combined_fused`, the same
-        computation in one body (bit-identical results).
+        This is the readable reference; the plant calls :func:`combined_at`, the same
+        computation with the load's factors precomputed (bit-identical results).
         """
         fz_kn = fz * KN_PER_N
         if fz_kn <= 0.0:
@@ -750,83 +700,183 @@ class Tyre:
         mz = wy * _magic(alpha_eq_deg, self._aligning(fz_kn))
         return (fx, fy, mz)
 
-    def combined_fused(self, kappa: float, alpha: float, fz: float) -> tuple[float, float, float]:
-        """:meth:`combined` in one body: the same (Fx, Fy, Mz), bit for bit.
+    # -- the tyre at one load: the plant's hot path ---------------------------------------------
 
-        The plant's hot path with ``longitudinal_model='combined'`` (16 calls per RK4 step).
-        :meth:`combined` is the readable reference; here its three factor functions and three
-        :func:`_magic` curves are written out, each load-dependent factor is computed once and
-        only for the side of x it is needed on (E), and alpha_eq is shared by Fy and Mz.
-        Every operation is the one of the reference, in the same order, which
-        ``test/plant/test_fast_path.py`` holds bit-identical. Mind that when editing either.
+    def at_load(self, fz: float) -> 'TyreAtLoad | None':
+        """The factors of the three curves at load ``fz`` [N], for the ``*_at`` functions;
+        None for ``fz <= 0`` (a lifted wheel: every force and moment is then 0).
+
+        A flat tuple of 21 floats, (B, C, D, E for x >= 0, E for x < 0, Sh, Sv) of Fx, then
+        of Fy, then of Mz, in PAC94 units: the factors of :meth:`_longitudinal`,
+        :meth:`_lateral` and :meth:`_aligning` with B = BCD / (C D) divided out; a channel
+        whose C D is 0 is stored with B = D = 0 (its curve is then Sv, as :func:`_magic`
+        gives). The three factor functions are written out here, operation for operation
+        (``test_tyre_at_a_load_is_the_readable_factors`` holds the two equal, bit for bit).
+
+        Why: the plant holds the normal loads over each RK4 step (:mod:`vsc_plant.model`), so
+        the load-dependent factors, a third of the work of a combined-slip call, are computed
+        once per wheel and step instead of once per stage and curve.
         """
-        fz_kn = fz * KN_PER_N
-        if fz_kn <= 0.0:
-            return (0.0, 0.0, 0.0)
-        # Theoretical slip and equivalent pure slips (see combined()).
-        q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
-        if q < 0.0:
-            q = 0.0
-        t = _tan(alpha)
-        h = _hypot(kappa, t)              # = q sigma
-        if h < _SLIP_FLOOR:
-            h = _SLIP_FLOOR
-        if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
-            kappa_eq = -h / (q + h)
-        else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
-            den = q - h
-            floor = _DRIVE_SIGMA_FLOOR * q
-            kappa_eq = h / (den if den > floor else floor)
-        a = _atan2(h, q) * DEG_PER_RAD    # alpha_eq [deg]: tan(alpha_eq) = sigma
-        if t < 0.0:
-            a = -a
-
-        # Fx = (|sigma_x|/sigma) Fx0(kappa_eq); Fx0 at kappa_eq [%] (row Fx of the table).
-        c = self._cx                                                  # C = b0
-        d = (self._dx2 * fz_kn + self._dx1) * fz_kn                   # D = b1 Fz^2 + b2 Fz
-        cd = c * d
+        f = fz * KN_PER_N
+        if f <= 0.0:
+            return None
+        # Fx: BCD = (b3 Fz^2 + b4 Fz) exp(-b5 Fz), C = b0, D = b1 Fz^2 + b2 Fz
+        cx = self._cx
+        dx = (self._dx2 * f + self._dx1) * f
+        cd = cx * dx
         if cd == 0.0:
-            fx0 = self._svx1 * fz_kn + self._svx0                     # y = Sv at D = 0
+            bx = dx = 0.0
         else:
-            x = kappa_eq * PERCENT_PER_UNIT + (self._shx1 * fz_kn + self._shx0)  # x = s + Sh
-            # B x = BCD/(C D) x,  BCD = (b3 Fz^2 + b4 Fz) exp(-b5 Fz)
-            bx = (self._kx2 * fz_kn + self._kx1) * fz_kn * _exp(self._kx_exp * fz_kn) / cd * x
-            e = ((self._exp2 * fz_kn + self._exp1) * fz_kn + self._exp0 if x >= 0.0  # E (1 - b13)
-                 else (self._exn2 * fz_kn + self._exn1) * fz_kn + self._exn0)        # E (1 + b13)
-            # y = D sin(C atan(B x - E (B x - atan(B x)))) + Sv,  Sv = b11 Fz + b12
-            fx0 = (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))
-                   + (self._svx1 * fz_kn + self._svx0))
-        fx = abs(kappa) / h * fx0         # |sigma_x| / sigma = |kappa| / h
-
-        wy = abs(t) / h                   # |sigma_y| / sigma
-        # Fy = (|sigma_y|/sigma) Fy0(alpha_eq); Fy0 at alpha_eq [deg] (row Fy, gamma = 0).
-        c = self._cy                                                  # C = a0
-        d = fz_kn * (self._dy2 * fz_kn + self._dy1)                   # D = Fz (a1 Fz + a2)
-        cd = c * d
+            bx = (self._kx2 * f + self._kx1) * f * _exp(self._kx_exp * f) / cd
+        # Fy: BCD = a3 sin(2 atan(Fz/a4)), C = a0, D = Fz (a1 Fz + a2)
+        cy = self._cy
+        dy = f * (self._dy2 * f + self._dy1)
+        cd = cy * dy
         if cd == 0.0:
-            fy = wy * (self._svy1 * fz_kn + self._svy0)
+            by = dy = 0.0
         else:
-            x = a + (self._shy1 * fz_kn + self._shy0)                 # x = alpha + Sh
-            # B x = BCD/(C D) x,  BCD = a3 sin(2 atan(Fz/a4))
-            bx = self._ky * _sin(2.0 * _atan(fz_kn * self._inv_a4)) / cd * x
-            e = ((self._eyp1 * fz_kn + self._eyp0) if x >= 0.0        # E = (a6 Fz + a7)(1 - a17)
-                 else (self._eyn1 * fz_kn + self._eyn0))              #     (a6 Fz + a7)(1 + a17)
-            fy = wy * (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))  # Sv = a11 Fz + a12
-                       + (self._svy1 * fz_kn + self._svy0))
-
-        # Mz = (|sigma_y|/sigma) Mz0(alpha_eq); Mz0 at alpha_eq [deg] (row Mz, gamma = 0).
-        c = self._cz                                                  # C = c0
-        d = (self._dz2 * fz_kn + self._dz1) * fz_kn                   # D = c1 Fz^2 + c2 Fz
-        cd = c * d
+            by = self._ky * _sin(2.0 * _atan(f * self._inv_a4)) / cd
+        # Mz: BCD = (c3 Fz^2 + c4 Fz) exp(-c5 Fz), C = c0, D = c1 Fz^2 + c2 Fz
+        cz = self._cz
+        dz = (self._dz2 * f + self._dz1) * f
+        cd = cz * dz
         if cd == 0.0:
-            return (fx, fy, wy * (self._svz1 * fz_kn + self._svz0))
-        x = a + (self._shz1 * fz_kn + self._shz0)                     # x = alpha + Sh, c11 Fz + c12
-        # BCD = (c3 Fz^2 + c4 Fz) exp(-c5 Fz)
-        bx = (self._kz2 * fz_kn + self._kz1) * fz_kn * _exp(self._kz_exp * fz_kn) / cd * x
-        e = ((self._ezp2 * fz_kn + self._ezp1) * fz_kn + self._ezp0 if x >= 0.0  # E (1 - c20)
-             else (self._ezn2 * fz_kn + self._ezn1) * fz_kn + self._ezn0)        # E (1 + c20)
-        return (fx, fy, wy * (d * _sin(c * _atan(bx - e * (bx - _atan(bx))))    # Sv = c14 Fz + c15
-                              + (self._svz1 * fz_kn + self._svz0)))
+            bz = dz = 0.0
+        else:
+            bz = (self._kz2 * f + self._kz1) * f * _exp(self._kz_exp * f) / cd
+        return (bx, cx, dx,
+                (self._exp2 * f + self._exp1) * f + self._exp0,
+                (self._exn2 * f + self._exn1) * f + self._exn0,
+                self._shx1 * f + self._shx0, self._svx1 * f + self._svx0,
+                by, cy, dy, self._eyp1 * f + self._eyp0, self._eyn1 * f + self._eyn0,
+                self._shy1 * f + self._shy0, self._svy1 * f + self._svy0,
+                bz, cz, dz,
+                (self._ezp2 * f + self._ezp1) * f + self._ezp0,
+                (self._ezn2 * f + self._ezn1) * f + self._ezn0,
+                self._shz1 * f + self._shz0, self._svz1 * f + self._svz0)
+
+
+#: :meth:`Tyre.at_load`: (B, C, D, E+, E-, Sh, Sv) of Fx, Fy and Mz, 21 floats.
+TyreAtLoad = tuple[float, ...]
+
+
+# --------------------------------------------------------------------------------------------
+# The curves at one load (HOT PATH): the readable calls with their factors precomputed
+# --------------------------------------------------------------------------------------------
+#
+# Each function is the readable method of the same name without "_at" (Tyre.fy0,
+# Tyre.fy0_mz0, Tyre.linear_fx, Tyre.combined), taking Tyre.at_load(fz) instead of fz, with
+# _magic written out in its body. Every operation is the readable one, in the same order (B x
+# is (BCD / (C D)) x in both), so the results are the same bits:
+# test/plant/test_fast_path.py holds them so. Mind that when editing either.
+
+def fy0_at(alpha: float, f: TyreAtLoad | None) -> float:
+    """:meth:`Tyre.fy0` at ``f = tyre.at_load(fz)``."""
+    if f is None:
+        return 0.0
+    b, c, d, e_pos, e_neg, sh, sv = f[7:14]
+    if d == 0.0:
+        return sv
+    x = alpha * DEG_PER_RAD + sh
+    bx = b * x
+    e = e_pos if x >= 0.0 else e_neg
+    return d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + sv
+
+
+def fy0_mz0_at(alpha: float, f: TyreAtLoad | None) -> tuple[float, float]:
+    """:meth:`Tyre.fy0_mz0` at ``f = tyre.at_load(fz)``."""
+    if f is None:
+        return 0.0, 0.0
+    _, _, _, _, _, _, _, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, shz, svz = f
+    a = alpha * DEG_PER_RAD
+    if dy == 0.0:
+        fy = svy
+    else:
+        x = a + shy
+        bx = by * x
+        e = eyp if x >= 0.0 else eyn
+        fy = dy * _sin(cy * _atan(bx - e * (bx - _atan(bx)))) + svy
+    if dz == 0.0:
+        return fy, svz
+    x = a + shz
+    bx = bz * x
+    e = ezp if x >= 0.0 else ezn
+    return fy, dz * _sin(cz * _atan(bx - e * (bx - _atan(bx)))) + svz
+
+
+def linear_fx_at(kappa: float, f: TyreAtLoad | None, slip_stiffness: float) -> float:
+    """:meth:`Tyre.linear_fx` at ``f = tyre.at_load(fz)``: C_sigma kappa within +-|D| of Fx.
+
+    (Where C D of Fx rounds to 0 although D does not, a subnormal D with C <= 0.5, at_load
+    stores D = 0 and the limit is 0 instead of |D| < 1e-307 N: no fitted set comes near it.)
+    """
+    if f is None:
+        return 0.0
+    limit = abs(f[2])
+    force = slip_stiffness * kappa
+    if force > limit:
+        return limit
+    if force < -limit:
+        return -limit
+    return force
+
+
+def combined_at(kappa: float, alpha: float, f: TyreAtLoad | None) -> tuple[float, float, float]:
+    """:meth:`Tyre.combined` at ``f = tyre.at_load(fz)``: (Fx [N], Fy [N], Mz [N m])."""
+    if f is None:
+        return (0.0, 0.0, 0.0)
+    bx_, cx, dx, exp_, exn, shx, svx, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, \
+        shz, svz = f
+    # Theoretical slip and equivalent pure slips (see Tyre.combined).
+    q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
+    if q < 0.0:
+        q = 0.0
+    t = _tan(alpha)
+    h = _hypot(kappa, t)              # = q sigma
+    if h < _SLIP_FLOOR:
+        h = _SLIP_FLOOR
+    if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
+        kappa_eq = -h / (q + h)
+    else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
+        den = q - h
+        floor = _DRIVE_SIGMA_FLOOR * q
+        kappa_eq = h / (den if den > floor else floor)
+    a = _atan2(h, q) * DEG_PER_RAD    # alpha_eq [deg]: tan(alpha_eq) = sigma
+    if t < 0.0:
+        a = -a
+    # Fx = (|sigma_x|/sigma) Fx0(kappa_eq [%])
+    if dx == 0.0:
+        fx0 = svx
+    else:
+        x = kappa_eq * PERCENT_PER_UNIT + shx
+        bx = bx_ * x
+        e = exp_ if x >= 0.0 else exn
+        fx0 = dx * _sin(cx * _atan(bx - e * (bx - _atan(bx)))) + svx
+    fx = abs(kappa) / h * fx0
+    wy = abs(t) / h                   # |sigma_y| / sigma
+    # Fy = (|sigma_y|/sigma) Fy0(alpha_eq [deg])
+    if dy == 0.0:
+        fy = wy * svy
+    else:
+        x = a + shy
+        bx = by * x
+        e = eyp if x >= 0.0 else eyn
+        fy = wy * (dy * _sin(cy * _atan(bx - e * (bx - _atan(bx)))) + svy)
+    # Mz = (|sigma_y|/sigma) Mz0(alpha_eq [deg])
+    if dz == 0.0:
+        return (fx, fy, wy * svz)
+    x = a + shz
+    bx = bz * x
+    e = ezp if x >= 0.0 else ezn
+    return (fx, fy, wy * (dz * _sin(cz * _atan(bx - e * (bx - _atan(bx)))) + svz))
+
+
+# The at-load functions as methods too, so that the plant finds them on the tyre object (a
+# tyre of another kind, such as vsc_plant.model.LinearTyre, brings its own).
+Tyre.fy0_at = staticmethod(fy0_at)
+Tyre.fy0_mz0_at = staticmethod(fy0_mz0_at)
+Tyre.linear_fx_at = staticmethod(linear_fx_at)
+Tyre.combined_at = staticmethod(combined_at)
 
 
 def tyre_from_set(path_or_name: Union[str, Path] = DEFAULT_TYRE_SET, cornering_scale: float = 1.0,
