@@ -366,3 +366,33 @@ def test_numpy_model_reproduces_the_python_trajectory(model, steer_on, bench_mod
     err = np_bench.trajectory_error(model, seconds=0.5,
                                     vehicle_overrides=STEER_ON if steer_on else None)
     assert err <= 1e-9, err
+
+
+# ---------------------------------------------------------------------------------------------
+# held(): its last result is reused only for the same arguments
+# ---------------------------------------------------------------------------------------------
+
+def test_held_is_reused_only_for_what_it_depends_on():
+    """The outputs of a published state and the next step from it ask held() for the same; it
+    is computed once then. Any argument it depends on changed by one ulp gives a new result,
+    the same as a model without the kept result; replace_tyres forgets it."""
+    sim = paper_sim('combined', steer_on=True)
+    sim.advance(300)
+    m, x = sim.model, list(sim.state)
+    delta = sim.road_wheel_angle(sim.t)
+    first = m.held(x, delta, sim.ax, sim.ay)
+    assert m.held(list(x), delta, sim.ax, sim.ay) is first
+    fresh = paper_sim('combined', steer_on=True).model          # computes each one anew
+    for index in (PHI, P, 12, 13, 14, 15):
+        y = list(x)
+        y[index] = math.nextafter(y[index], math.inf)
+        got = m.held(y, delta, sim.ax, sim.ay)
+        assert got is not first and got == fresh.held(y, delta, sim.ax, sim.ay), index
+    for args in ((math.nextafter(delta, 1.0), sim.ax, sim.ay),
+                 (delta, math.nextafter(sim.ax, math.inf), sim.ay),
+                 (delta, sim.ax, math.nextafter(sim.ay, math.inf))):
+        got = m.held(x, *args)
+        assert got is not first and got == fresh.held(x, *args)
+    again = m.held(x, delta, sim.ax, sim.ay)
+    m.replace_tyres(m.tyres)
+    assert m.held(x, delta, sim.ax, sim.ay) is not again

@@ -325,6 +325,8 @@ class VehicleModel:
                            self.x_pos[i], self.y_pos[i], self.c_sigma[i], 1.0 / self.sigma[i]))
         self._held_wheels = tuple(held)
         self._wheels = tuple(wheels)
+        self._held_key: tuple | None = None      # the last held(): its arguments and result
+        self._held_value: list[tuple] = []
 
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
         """Use other tyre objects (same interface as :class:`LinearTyre`), e.g. for checks of
@@ -375,8 +377,15 @@ class VehicleModel:
         the steer angles (road-wheel angle ``delta`` at the front, roll and compliance steer,
         eq. 4) are algebraic, not states: they are evaluated at the start of the step and held
         over its four stages, as ``delta`` itself is (see the module docstring).
+
+        The last result is kept with what it depends on (roll angle and rate, the four slip
+        angles, ``delta``, the accelerations): the outputs of a published state and the next
+        step from it ask for the same, and the second call then costs a comparison.
         """
         phi = x[PHI]
+        key = (phi, x[P], x[12], x[13], x[14], x[15], delta, ax_held, ay_held)
+        if key == self._held_key:
+            return self._held_value
         fz = self.normal_loads(phi, x[P], ax_held, ay_held)
         held = []
         for i, i_alpha, at_load, fy0_at, roll_steer, c_i, front in self._held_wheels:
@@ -392,6 +401,7 @@ class VehicleModel:
                 held.append((fzi, at, steer, _cos(steer), _sin(steer)))
             else:
                 held.append((fzi, at, steer, 1.0, 0.0))
+        self._held_key, self._held_value = key, held
         return held
 
     def derivatives(self, x: Sequence[float], delta: float, drive: Sequence[float],
