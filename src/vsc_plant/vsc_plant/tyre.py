@@ -401,6 +401,28 @@ def _magic(slip: float, f: _Factors) -> float:
     return d * _sin(c * _atan(bx - e * (bx - _atan(bx)))) + sv
 
 
+def _equivalent_slips(kappa: float, alpha: float) -> tuple[float, float, float, float]:
+    """Combined slip's equivalent pure slips and direction cosines (see :meth:`Tyre.combined`):
+    (kappa_eq, alpha_eq [deg], |sigma_x| / sigma, |sigma_y| / sigma)."""
+    q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
+    if q < 0.0:                       # wheel turning backwards: full sliding
+        q = 0.0
+    t = _tan(alpha)
+    h = _hypot(kappa, t)              # = q sigma
+    if h < _SLIP_FLOOR:
+        h = _SLIP_FLOOR
+    if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
+        kappa_eq = -h / (q + h)
+    else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
+        den = q - h
+        floor = _DRIVE_SIGMA_FLOOR * q
+        kappa_eq = h / (den if den > floor else floor)
+    alpha_eq_deg = _atan2(h, q) * DEG_PER_RAD   # tan(alpha_eq) = sigma
+    if t < 0.0:
+        alpha_eq_deg = -alpha_eq_deg
+    return kappa_eq, alpha_eq_deg, abs(kappa) / h, abs(t) / h
+
+
 # --------------------------------------------------------------------------------------------
 # The tyre
 # --------------------------------------------------------------------------------------------
@@ -678,24 +700,8 @@ class Tyre:
         fz_kn = fz * KN_PER_N
         if fz_kn <= 0.0:
             return (0.0, 0.0, 0.0)
-        q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
-        if q < 0.0:                       # wheel turning backwards: full sliding
-            q = 0.0
-        t = _tan(alpha)
-        h = _hypot(kappa, t)              # = q sigma
-        if h < _SLIP_FLOOR:
-            h = _SLIP_FLOOR
-        if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
-            kappa_eq = -h / (q + h)
-        else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
-            den = q - h
-            floor = _DRIVE_SIGMA_FLOOR * q
-            kappa_eq = h / (den if den > floor else floor)
-        alpha_eq_deg = _atan2(h, q) * DEG_PER_RAD   # tan(alpha_eq) = sigma
-        if t < 0.0:
-            alpha_eq_deg = -alpha_eq_deg
-        wy = abs(t) / h                   # |sigma_y| / sigma
-        fx = abs(kappa) / h * _magic(kappa_eq * PERCENT_PER_UNIT, self._longitudinal(fz_kn))
+        kappa_eq, alpha_eq_deg, wx, wy = _equivalent_slips(kappa, alpha)
+        fx = wx * _magic(kappa_eq * PERCENT_PER_UNIT, self._longitudinal(fz_kn))
         fy = wy * _magic(alpha_eq_deg, self._lateral(fz_kn))
         mz = wy * _magic(alpha_eq_deg, self._aligning(fz_kn))
         return (fx, fy, mz)
@@ -827,23 +833,7 @@ def combined_at(kappa: float, alpha: float, f: TyreAtLoad | None) -> tuple[float
         return (0.0, 0.0, 0.0)
     bx_, cx, dx, exp_, exn, shx, svx, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, \
         shz, svz = f
-    # Theoretical slip and equivalent pure slips (see Tyre.combined).
-    q = 1.0 + kappa                   # (1 + kappa) sigma = (kappa, tan alpha)
-    if q < 0.0:
-        q = 0.0
-    t = _tan(alpha)
-    h = _hypot(kappa, t)              # = q sigma
-    if h < _SLIP_FLOOR:
-        h = _SLIP_FLOOR
-    if kappa < 0.0:                   # braking: kappa_eq = -sigma/(1 + sigma)
-        kappa_eq = -h / (q + h)
-    else:                             # driving: kappa_eq = sigma/(1 - sigma), floored
-        den = q - h
-        floor = _DRIVE_SIGMA_FLOOR * q
-        kappa_eq = h / (den if den > floor else floor)
-    a = _atan2(h, q) * DEG_PER_RAD    # alpha_eq [deg]: tan(alpha_eq) = sigma
-    if t < 0.0:
-        a = -a
+    kappa_eq, a, wx, wy = _equivalent_slips(kappa, alpha)
     # Fx = (|sigma_x|/sigma) Fx0(kappa_eq [%])
     if dx == 0.0:
         fx0 = svx
@@ -852,8 +842,7 @@ def combined_at(kappa: float, alpha: float, f: TyreAtLoad | None) -> tuple[float
         bx = bx_ * x
         e = exp_ if x >= 0.0 else exn
         fx0 = dx * _sin(cx * _atan(bx - e * (bx - _atan(bx)))) + svx
-    fx = abs(kappa) / h * fx0
-    wy = abs(t) / h                   # |sigma_y| / sigma
+    fx = wx * fx0
     # Fy = (|sigma_y|/sigma) Fy0(alpha_eq [deg])
     if dy == 0.0:
         fy = wy * svy
