@@ -187,8 +187,9 @@ PERTURBATIONS = [          # (table, index, relative change; 0: the next float u
     # in the rounding of the sum, 1e-9 is not
     ('wheels', (0, compiled.W_COMPL), 1e-9),
     ('tyres', (0, compiled.T_KY), 0.0),
-    # one ulp of E's load term is lost in the rounding of E = a6' Fz + a7' at FL's loads
-    # (held over each step, so one rounding per step); at FR's it is not
+    # one ulp of E's load term: at FL's loads (one per step, the same in its four stages)
+    # E = a6' Fz + a7' rounds to the same value in 1.5 s, at FR's it does not (found when the
+    # loads came to be held over the step; the one-ulp test stays on the wheel where it shows)
     ('tyres', (1, compiled.T_EYP1), 0.0),
     # Fx here is either tiny (free rolling) or deep in saturation (spin, lock): one ulp of
     # its stiffness changes nothing in 1.5 s, in the Python model too; 1e-9 does

@@ -62,7 +62,7 @@ ALPHAS = (0.0, -0.0, 1e-15, -1e-15, 1e-6, -1e-6, 0.005, -0.005, 0.05, -0.05, 0.1
 LOADS = (-500.0, 0.0, 1e-6, 1.0, 300.0, 2200.0, 3800.0, 4000.0, 5500.0, 9000.0, 30000.0)
 
 
-def assert_fused_equals_combined(tyre: Tyre, kappa: float, alpha: float, fz: float) -> None:
+def assert_at_load_equals_combined(tyre: Tyre, kappa: float, alpha: float, fz: float) -> None:
     want = tyre.combined(kappa, alpha, fz)
     got = combined_at(kappa, alpha, tyre.at_load(fz))
     assert len(got) == 3 and all(same(g, w) for g, w in zip(got, want)), (kappa, alpha, fz,
@@ -74,21 +74,21 @@ def test_combined_at_equals_combined_on_a_grid(tyre):
     for fz in LOADS:
         for kappa in KAPPAS:
             for alpha in ALPHAS:
-                assert_fused_equals_combined(tyre, kappa, alpha, fz)
+                assert_at_load_equals_combined(tyre, kappa, alpha, fz)
 
 
 @settings(max_examples=3000, deadline=None)
 @given(kappa=st.floats(-3.0, 3.0), alpha=st.floats(-1.56, 1.56), fz=st.floats(-1000.0, 20000.0),
        which=st.integers(0, len(TYRES) - 1))
 def test_combined_at_equals_combined_property(kappa, alpha, fz, which):
-    assert_fused_equals_combined(TYRES[which], kappa, alpha, fz)
+    assert_at_load_equals_combined(TYRES[which], kappa, alpha, fz)
 
 
 def test_combined_at_propagates_nan_like_combined():
     nan = math.nan
     for tyre in TYRES:
         for args in ((nan, 0.1, 4000.0), (-0.1, nan, 4000.0), (-0.1, 0.1, nan), (nan, nan, nan)):
-            assert_fused_equals_combined(tyre, *args)
+            assert_at_load_equals_combined(tyre, *args)
 
 
 def test_linear_tyre_has_no_combined_model_either_way():
@@ -355,6 +355,29 @@ def test_replaced_tyres_without_the_at_load_calls_still_work():
     assert fast.state == ref.state
 
 
+def test_replaced_tyres_without_the_at_load_calls_work_with_the_linear_fx_too():
+    """The same with the paper's linear Fx: the readable fy0_mz0 and linear_fx are called."""
+    class Readable:
+        def __init__(self, tyre):
+            self.t = tyre
+
+        def fy0(self, alpha, fz):
+            return self.t.fy0(alpha, fz)
+
+        def fy0_mz0(self, alpha, fz):
+            return self.t.fy0(alpha, fz), self.t.mz0(alpha, fz)
+
+        def linear_fx(self, kappa, fz, slip_stiffness):
+            return self.t.linear_fx(kappa, fz, slip_stiffness)
+
+    fast = paper_sim('linear', steer_on=True)
+    ref = paper_sim('linear', steer_on=True)
+    fast.model.replace_tyres([Readable(t) for t in fast.model.mf_tyres])
+    fast.advance(300)
+    reference_advance(ref, 300)
+    assert fast.state == ref.state and abs(fast.state[R]) > 0.01
+
+
 # ---------------------------------------------------------------------------------------------
 # The numpy benchmark model
 # ---------------------------------------------------------------------------------------------
@@ -374,25 +397,30 @@ def test_numpy_model_reproduces_the_python_trajectory(model, steer_on, bench_mod
 
 def test_held_is_reused_only_for_what_it_depends_on():
     """The outputs of a published state and the next step from it ask held() for the same; it
-    is computed once then. Any argument it depends on changed by one ulp gives a new result,
-    the same as a model without the kept result; replace_tyres forgets it."""
+    is computed once then. Any of the nine numbers it depends on changed by one ulp gives a new
+    result, equal to the plainly written one (reference_held); replace_tyres forgets it."""
     sim = paper_sim('combined', steer_on=True)
     sim.advance(300)
     m, x = sim.model, list(sim.state)
-    delta = sim.road_wheel_angle(sim.t)
-    first = m.held(x, delta, sim.ax, sim.ay)
-    assert m.held(list(x), delta, sim.ax, sim.ay) is first
-    fresh = paper_sim('combined', steer_on=True).model          # computes each one anew
+    delta, ax, ay = sim.road_wheel_angle(sim.t), sim.ax, sim.ay
+
+    def plain(held):
+        return [(fz, steer) for fz, _, steer, _, _ in held]
+
+    first = m.held(x, delta, ax, ay)
+    assert m.held(list(x), delta, ax, ay) is first
+    changed = []
     for index in (PHI, P, 12, 13, 14, 15):
         y = list(x)
         y[index] = math.nextafter(y[index], math.inf)
-        got = m.held(y, delta, sim.ax, sim.ay)
-        assert got is not first and got == fresh.held(y, delta, sim.ax, sim.ay), index
-    for args in ((math.nextafter(delta, 1.0), sim.ax, sim.ay),
-                 (delta, math.nextafter(sim.ax, math.inf), sim.ay),
-                 (delta, sim.ax, math.nextafter(sim.ay, math.inf))):
-        got = m.held(x, *args)
-        assert got is not first and got == fresh.held(x, *args)
-    again = m.held(x, delta, sim.ax, sim.ay)
+        changed.append((y, delta, ax, ay))
+    changed += [(x, math.nextafter(delta, 1.0), ax, ay), (x, delta, math.nextafter(ax, 1.0), ay),
+                (x, delta, ax, math.nextafter(ay, 1.0))]
+    for args in changed:
+        kept = m.held(x, delta, ax, ay)                     # the original arguments kept
+        assert m.held(x, delta, ax, ay) is kept
+        got = m.held(*args)
+        assert got is not kept and plain(got) == reference_held(m, *args), args[1:]
+    again = m.held(x, delta, ax, ay)
     m.replace_tyres(m.tyres)
-    assert m.held(x, delta, sim.ax, sim.ay) is not again
+    assert m.held(x, delta, ax, ay) is not again

@@ -235,16 +235,18 @@ def test_bad_simulation_values_are_refused():
 
 # ---- accuracy of the 1 ms step ----------------------------------------------------------
 
-def test_the_1ms_step_error_is_small_and_first_order(bench_module):
+@pytest.mark.parametrize('manoeuvre', ['paper_step', 'sine_with_dwell'])
+def test_the_1ms_step_error_is_small_and_first_order(bench_module, manoeuvre):
     """Against a run at 1/16 ms: at 1 ms the yaw rate is within 0.5 % of its peak, and the
-    error halves with the step. Held over each step are the inputs, the normal loads and
-    steer angles (from the state at its start) and the accelerations of the load transfer (a
-    one-step lag): that makes the whole scheme first order, whatever the RK4 inside (README,
-    "Accuracy of the step"; bench/step_accuracy.py prints the table)."""
+    error halves with the step, in the paper's step and in FMVSS 126's sine with dwell (180
+    deg). Held over each step are the inputs, the normal loads and steer angles (from the
+    state at its start) and the accelerations of the load transfer (a one-step lag): that
+    makes the whole scheme first order, whatever the RK4 inside (README, "Accuracy of the
+    step"; bench/step_accuracy.py prints the table)."""
     yaw_rates = bench_module('step_accuracy').yaw_rates
-    ref = yaw_rates(0.0625e-3, 'linear')
+    ref = yaw_rates(0.0625e-3, 'linear', manoeuvre)
     peak = max(abs(r) for r in ref)
-    err = {dt: max(abs(a - b) for a, b in zip(yaw_rates(dt, 'linear'), ref))
+    err = {dt: max(abs(a - b) for a, b in zip(yaw_rates(dt, 'linear', manoeuvre), ref))
            for dt in (1e-3, 0.5e-3)}
     assert err[1e-3] < 5e-3 * peak
     assert 1.7 < err[1e-3] / err[0.5e-3] < 2.6      # first order: x2 per halving, not x16

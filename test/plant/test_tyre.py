@@ -566,7 +566,7 @@ def _readable_at_load(tyre, fz):
                                            tyre._aligning(fz_kn)):
         out += (0.0, c, 0.0) if c * d == 0.0 else (bcd / (c * d), c, d)
         out += (e_pos, e_neg, sh, sv)
-    return out
+    return out + (abs(tyre._longitudinal(fz_kn)[2]),)
 
 
 @pytest.mark.parametrize('changes', [
@@ -582,7 +582,7 @@ def test_tyre_at_a_load_is_the_readable_factors(k, changes):
     for fz in (-10.0, 0.0, 1e-6, 500.0, 2200.0, 3800.0, 7000.0, 30000.0, math.nan):
         got = tyre.at_load(fz)
         assert repr(got) == repr(_readable_at_load(tyre, fz)), fz
-        assert got is None or len(got) == 21
+        assert got is None or len(got) == 22
     if 'a1' in changes:
         assert tyre.at_load(7000.0)[8:10] == (tyre._cy, 0.0)   # C, D of Fy: the D = 0 branch
 
@@ -594,7 +594,9 @@ def test_tyre_at_a_load_is_the_readable_factors(k, changes):
          c20=0.2),
     # a peak factor D of Fy that vanishes at 7 kN (D = Fz (700 - 100 Fz)): the curve is Sv there
     dict(a1=-100.0, a2=700.0, a11=5.0, a12=-20.0),
-], ids=['shipped', 'shifts+asymmetry', 'vanishing-peak'])
+    # a shape factor of Fx so small that C D rounds to 0 while D does not: linear_fx keeps |D|
+    dict(b0=5e-324),
+], ids=['shipped', 'shifts+asymmetry', 'vanishing-peak', 'underflowing-cd'])
 def test_pure_slip_at_a_load_equals_the_readable_curves(k, changes):
     """The plant's hot path takes the tyre at a load (Tyre.at_load) and evaluates fy0_mz0_at
     (linear longitudinal model), fy0_at (the compliance steer's force) and linear_fx_at on it;
@@ -605,7 +607,9 @@ def test_pure_slip_at_a_load_equals_the_readable_curves(k, changes):
     tyre = Tyre(_with(k, **changes), cornering_scale=1.15, mu=1.0 if vanishing else 0.7)
     if vanishing:
         assert tyre._lateral(7.0)[2] == 0.0          # the D = 0 branch is taken below
-    for fz in (0.0, -10.0, 500.0, 2200.0, 3800.0, 7000.0, math.nan):
+    if 'b0' in changes:                              # C D of Fx is 0 at 1e-5 N, D is not
+        assert tyre.at_load(1e-5)[2] == 0.0 and tyre._longitudinal(1e-8)[2] != 0.0
+    for fz in (0.0, -10.0, 1e-5, 500.0, 2200.0, 3800.0, 7000.0, math.nan):
         at = tyre.at_load(fz)
         assert (at is None) == (fz <= 0.0)
         for alpha in (-0.5, -0.05, 0.0, -0.0, 0.01, 0.2, 1.2, math.nan):

@@ -4,13 +4,15 @@ What it is: :meth:`vsc_plant.model.VehicleModel.step` (classical RK4, spin direc
 at the start of the step, wheel-lock clamp, psi wrapped with ``math.remainder``) written as one
 ``@numba.njit`` kernel, with what a step holds (``VehicleModel.held``: the normal loads and
 steer angles), the derivative evaluation and the tyre curves (``Tyre.fy0``/``fy0_mz0``,
-``linear_fx``, ``combined``, :class:`LinearTyre`) as njit helpers inlined into it. The curves
-take the load and compute its factors in every call, where the Python step takes them once per
-step (``Tyre.at_load``): the same operations on the same numbers, so the same bits. Selected with the plant's ``backend: numba``; nothing else in
-``vsc_plant`` imports this module, so the rest works without numba.
+``linear_fx``, ``combined``, :class:`LinearTyre`) as njit helpers inlined into it. Selected
+with the plant's ``backend: numba``; nothing else in ``vsc_plant`` imports this module, so the
+rest works without numba.
 
-The reference is the Python :class:`VehicleModel`: every operation here is the one of its hot
-path, in the same order, without fastmath, so the results are bit-identical; and
+The reference is the Python :class:`VehicleModel`: every operation here is the one of its
+step, in the same order, without fastmath, so the results are bit-identical. The kernel's
+curves follow the readable ``Tyre`` methods, computing a load's factors in every call, where
+the Python step takes them once per wheel and step (``Tyre.at_load``): the same operations on
+the same held load, so the same numbers. ``test/plant/test_compiled.py`` holds them so, and
 ``test/plant/test_compiled.py`` holds them so (``==`` on every state element after every step
 of several-thousand-step trajectories, NaN matched by ``math.isnan``). Mind that when editing
 either side. Where numba's math differs from CPython's, the kernel carries a port of CPython

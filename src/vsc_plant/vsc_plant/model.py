@@ -100,10 +100,11 @@ at zero (:meth:`VehicleModel.step`).
 
 Normal loads (not printed in the paper): static loads plus longitudinal transfer
 m h_cg a_x / L and, per axle, lateral transfer (K_phi,axle phi + C_phi,axle phi_dot +
-m' (l/L) h_rc a_y + m_u h_u a_y) / t. The roll-stiffness parts use the roll state at the start
-of the step; the acceleration parts use the body accelerations of the previous step (a lag of
-one step, 1 ms by default, far below the pitch and heave time constants of about 0.1 s that an
-8-DOF model leaves out; it avoids an algebraic loop between loads and forces).
+m' (l/L) h_rc a_y + m_u h_u a_y) / t. The roll parts (stiffness and damping) use the roll angle
+and rate at the start of the step; the acceleration parts use the body accelerations of the
+previous step (a lag of one step, 1 ms by default, far below the pitch and heave time constants
+of about 0.1 s that an 8-DOF model leaves out; it avoids an algebraic loop between loads and
+forces).
 
 Held over the step. The inputs, the normal loads and the steer angles (road wheel, roll and
 compliance steer) are taken at the start of each step and held over its four RK4 stages, which
@@ -380,7 +381,8 @@ class VehicleModel:
 
         The last result is kept with what it depends on (roll angle and rate, the four slip
         angles, ``delta``, the accelerations): the outputs of a published state and the next
-        step from it ask for the same, and the second call then costs a comparison.
+        step from it ask for the same, and the second call then costs a comparison. The list
+        returned may be that kept one: read it, do not change it.
         """
         phi = x[PHI]
         key = (phi, x[P], x[12], x[13], x[14], x[15], delta, ax_held, ay_held)

@@ -443,8 +443,8 @@ class Tyre:
     """One Magic Formula '94 tyre with its scaling factors folded in.
 
     ``Tyre(coefficients, cornering_scale=1.0, mu=1.0)``: see the module docstring for the
-    scaling. All methods take the normal load ``fz`` in N; for ``fz <= 0`` (wheel lifted) forces
-    and moments are 0. Slip angles in rad, slip ratios as fractions (kappa = (omega r_e - u)/u).
+    scaling. All methods take the normal load ``fz`` in N (the ``*_at`` functions take
+    :meth:`at_load` of it instead); for ``fz <= 0`` (wheel lifted) forces and moments are 0. Slip angles in rad, slip ratios as fractions (kappa = (omega r_e - u)/u).
     NaN inputs propagate to NaN outputs.
     """
 
@@ -712,11 +712,12 @@ class Tyre:
         """The factors of the three curves at load ``fz`` [N], for the ``*_at`` functions;
         None for ``fz <= 0`` (a lifted wheel: every force and moment is then 0).
 
-        A flat tuple of 21 floats, (B, C, D, E for x >= 0, E for x < 0, Sh, Sv) of Fx, then
-        of Fy, then of Mz, in PAC94 units: the factors of :meth:`_longitudinal`,
-        :meth:`_lateral` and :meth:`_aligning` with B = BCD / (C D) divided out; a channel
-        whose C D is 0 is stored with B = D = 0 (its curve is then Sv, as :func:`_magic`
-        gives). The three factor functions are written out here, operation for operation
+        A flat tuple of 22 floats: (B, C, D, E for x >= 0, E for x < 0, Sh, Sv) of Fx, then
+        of Fy, then of Mz, in PAC94 units, and last |D| of Fx (the limit of
+        :meth:`linear_fx`). They are the factors of :meth:`_longitudinal`, :meth:`_lateral`
+        and :meth:`_aligning` with B = BCD / (C D) divided out; a channel whose C D is 0 is
+        stored with B = D = 0 (its curve is then Sv, as :func:`_magic` gives). The three
+        factor functions are written out here, operation for operation
         (``test_tyre_at_a_load_is_the_readable_factors`` holds the two equal, bit for bit).
 
         Why: the plant holds the normal loads over each RK4 step (:mod:`vsc_plant.model`), so
@@ -729,6 +730,7 @@ class Tyre:
         # Fx: BCD = (b3 Fz^2 + b4 Fz) exp(-b5 Fz), C = b0, D = b1 Fz^2 + b2 Fz
         cx = self._cx
         dx = (self._dx2 * f + self._dx1) * f
+        limit = abs(dx)
         cd = cx * dx
         if cd == 0.0:
             bx = dx = 0.0
@@ -759,10 +761,11 @@ class Tyre:
                 bz, cz, dz,
                 (self._ezp2 * f + self._ezp1) * f + self._ezp0,
                 (self._ezn2 * f + self._ezn1) * f + self._ezn0,
-                self._shz1 * f + self._shz0, self._svz1 * f + self._svz0)
+                self._shz1 * f + self._shz0, self._svz1 * f + self._svz0,
+                limit)
 
 
-#: :meth:`Tyre.at_load`: (B, C, D, E+, E-, Sh, Sv) of Fx, Fy and Mz, 21 floats.
+#: :meth:`Tyre.at_load`: (B, C, D, E+, E-, Sh, Sv) of Fx, Fy and Mz, and |D| of Fx: 22 floats.
 TyreAtLoad = tuple[float, ...]
 
 
@@ -793,7 +796,7 @@ def fy0_mz0_at(alpha: float, f: TyreAtLoad | None) -> tuple[float, float]:
     """:meth:`Tyre.fy0_mz0` at ``f = tyre.at_load(fz)``."""
     if f is None:
         return 0.0, 0.0
-    _, _, _, _, _, _, _, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, shz, svz = f
+    _, _, _, _, _, _, _, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, shz, svz, _ = f
     a = alpha * DEG_PER_RAD
     if dy == 0.0:
         fy = svy
@@ -811,14 +814,10 @@ def fy0_mz0_at(alpha: float, f: TyreAtLoad | None) -> tuple[float, float]:
 
 
 def linear_fx_at(kappa: float, f: TyreAtLoad | None, slip_stiffness: float) -> float:
-    """:meth:`Tyre.linear_fx` at ``f = tyre.at_load(fz)``: C_sigma kappa within +-|D| of Fx.
-
-    (Where C D of Fx rounds to 0 although D does not, a subnormal D with C <= 0.5, at_load
-    stores D = 0 and the limit is 0 instead of |D| < 1e-307 N: no fitted set comes near it.)
-    """
+    """:meth:`Tyre.linear_fx` at ``f = tyre.at_load(fz)``: C_sigma kappa within +-|D| of Fx."""
     if f is None:
         return 0.0
-    limit = abs(f[2])
+    limit = f[21]
     force = slip_stiffness * kappa
     if force > limit:
         return limit
@@ -832,7 +831,7 @@ def combined_at(kappa: float, alpha: float, f: TyreAtLoad | None) -> tuple[float
     if f is None:
         return (0.0, 0.0, 0.0)
     bx_, cx, dx, exp_, exn, shx, svx, by, cy, dy, eyp, eyn, shy, svy, bz, cz, dz, ezp, ezn, \
-        shz, svz = f
+        shz, svz, _ = f
     kappa_eq, a, wx, wy = _equivalent_slips(kappa, alpha)
     # Fx = (|sigma_x|/sigma) Fx0(kappa_eq [%])
     if dx == 0.0:
