@@ -334,45 +334,32 @@ def test_derivatives_equal_the_reference_at_random_states(data, model, steer_on)
     assert all(same(a, b) for a, b in zip(got, want)), (got, want)
 
 
-def test_replaced_tyres_without_the_at_load_calls_still_work():
-    """replace_tyres takes any object with the readable tyre interface; one that has only
-    ``fy0`` and ``combined`` (no ``at_load``) is called with the load itself."""
-    class OnlyCombined:
-        def __init__(self, tyre):
-            self.t = tyre
+class _ReadableOnly:
+    """A tyre with the readable interface only (fy0, fy0_mz0, linear_fx, combined; no
+    at_load), as replace_tyres accepts."""
 
-        def fy0(self, alpha, fz):
-            return self.t.fy0(alpha, fz)
+    def __init__(self, tyre):
+        self.t = tyre
 
-        def combined(self, kappa, alpha, fz):
-            return self.t.combined(kappa, alpha, fz)
+    def fy0(self, alpha, fz):
+        return self.t.fy0(alpha, fz)
 
-    fast = paper_sim('combined', steer_on=True)
-    ref = paper_sim('combined', steer_on=True)
-    fast.model.replace_tyres([OnlyCombined(t) for t in fast.model.mf_tyres])
-    fast.advance(300)
-    reference_advance(ref, 300)
-    assert fast.state == ref.state
+    def fy0_mz0(self, alpha, fz):
+        return self.t.fy0(alpha, fz), self.t.mz0(alpha, fz)
+
+    def linear_fx(self, kappa, fz, slip_stiffness):
+        return self.t.linear_fx(kappa, fz, slip_stiffness)
+
+    def combined(self, kappa, alpha, fz):
+        return self.t.combined(kappa, alpha, fz)
 
 
-def test_replaced_tyres_without_the_at_load_calls_work_with_the_linear_fx_too():
-    """The same with the paper's linear Fx: the readable fy0_mz0 and linear_fx are called."""
-    class Readable:
-        def __init__(self, tyre):
-            self.t = tyre
-
-        def fy0(self, alpha, fz):
-            return self.t.fy0(alpha, fz)
-
-        def fy0_mz0(self, alpha, fz):
-            return self.t.fy0(alpha, fz), self.t.mz0(alpha, fz)
-
-        def linear_fx(self, kappa, fz, slip_stiffness):
-            return self.t.linear_fx(kappa, fz, slip_stiffness)
-
-    fast = paper_sim('linear', steer_on=True)
-    ref = paper_sim('linear', steer_on=True)
-    fast.model.replace_tyres([Readable(t) for t in fast.model.mf_tyres])
+@pytest.mark.parametrize('model', ['combined', 'linear'])
+def test_replaced_tyres_without_the_at_load_calls_still_work(model):
+    """A tyre without at_load is called with the load itself, through its readable calls."""
+    fast = paper_sim(model, steer_on=True)
+    ref = paper_sim(model, steer_on=True)
+    fast.model.replace_tyres([_ReadableOnly(t) for t in fast.model.mf_tyres])
     fast.advance(300)
     reference_advance(ref, 300)
     assert fast.state == ref.state and abs(fast.state[R]) > 0.01
