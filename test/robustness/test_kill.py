@@ -227,7 +227,10 @@ def test_lockstep_loop_goes_on_without_its_controller_and_resumes(tmp_path, ros_
     states = [_stamp(m) for _, m in msgs[itf.ODOM]]
     assert not _gaps(states, 1.5 * PERIOD), log                 # lockstep: every state
     wrench = [_stamp(m) for _, m in msgs[itf.WRENCH]]
-    w0 = _gaps(wrench, 0.5)[0][0]                # the last wrench before the kill
+    outages = _gaps(wrench, 0.5)
+    assert outages, ('no gap of over 0.5 s in the wrench stamps', wrench[:3], len(wrench),
+                     log[-6000:])
+    w0 = outages[0][0]                           # the last wrench before the kill
     brakes = {_stamp(m): list(m.effort) for _, m in msgs[itf.BRAKE_TORQUE]}
     # While the controller is away, once the allocator's watchdog has tripped, every state
     # is answered (the plant does not wait), with zero torque until the restarted controller
