@@ -196,10 +196,7 @@ class LinearTyre:
 
     # The at-load interface of Tyre (see VehicleModel.held): nothing here depends on the load,
     # so the tyre at a load is the load itself.
-    @staticmethod
-    def at_load(fz: float) -> float:
-        return fz
-
+    at_load = staticmethod(_the_load)
     fy0_at = fy0
     fy0_mz0_at = fy0_mz0
     linear_fx_at = linear_fx
@@ -423,7 +420,7 @@ class VehicleModel:
                            out)
 
     def _rates(self, x: Sequence[float], drive: Sequence[float], brake: Sequence[float],
-               held: tuple, spin_dir: Sequence[int], out: Outputs | None = None
+               held: Sequence[tuple], spin_dir: Sequence[int], out: Outputs | None = None
                ) -> list[float]:
         """dx/dt at ``x`` with what a step holds (:meth:`held`): one stage of :meth:`step`."""
         u, v, r, phi, p = x[U], x[V], x[R], x[PHI], x[P]
