@@ -66,6 +66,36 @@ def test_lag_with_rate_limit_matches_fine_integration(y0, u) -> None:
         rk4_reference(y0, u, dt, tau, rate), rel=1e-9, abs=1e-9)
 
 
+@pytest.mark.parametrize('lag, rate', [(True, False), (False, True), (True, True)])
+def test_a_longer_interval_is_the_time_that_went_by(lag, rate) -> None:
+    """A sample after k skipped ones, stepped by its interval k DT, lands where the analytic
+    response is at that time (lag: 1 - exp(-t/tau); rate: the ramp R t; both: the fine
+    integration), not one DT along it."""
+    tau, limit, target, k = 0.02, 20000.0, 1500.0, 4
+    params = ActuatorParams(lag_enabled=lag, tau=tau, rate_limit_enabled=rate, rate_limit=limit)
+    act = BrakeActuator(params, DT, n=1)
+    t = DT
+    first = act.step([target])[0]
+    later = act.step([target], interval=k * DT)[0]
+    t += k * DT
+    if lag and not rate:
+        expected = (target * (1.0 - math.exp(-DT / tau)), target * (1.0 - math.exp(-t / tau)))
+    elif rate and not lag:
+        expected = (limit * DT, limit * t)
+    else:
+        expected = (rk4_reference(0.0, target, DT, tau, limit),
+                    rk4_reference(0.0, target, t, tau, limit))
+    assert (first, later) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize('interval', [0.0, -DT, math.nan])
+def test_no_time_gone_by_leaves_the_torques(interval) -> None:
+    act = BrakeActuator(ActuatorParams(lag_enabled=True, rate_limit_enabled=True), DT, n=2)
+    before = act.step([800.0, 300.0])
+    assert act.step([2000.0, 0.0], interval=interval) == before
+    assert act.step([2000.0, 0.0], interval=DT) != before      # and time moves it again
+
+
 def test_off_passes_through_and_clamps_negative_commands() -> None:
     act = BrakeActuator(ActuatorParams(), DT)
     assert act.step([10.0, 0.0, 2500.0, -5.0]) == (10.0, 0.0, 2500.0, 0.0)

@@ -65,6 +65,24 @@ def test_lagged_torques_and_the_reported_moment_follow_the_actuator() -> None:
         assert res.shortfall == pytest.approx(ur * (1.0 - frac), rel=1e-9)
 
 
+def test_the_lag_keeps_to_the_measurement_times_across_skipped_samples() -> None:
+    """Samples whose measurements are 1, 1, 3 and 0 periods apart (a real-time plant that
+    dropped two ticks, then the same state again): the lag follows the time on the stamps,
+    1 - exp(-t/tau) at t = 1, 2, 5, 5 periods, where counting samples would give 1, 2, 3, 4.
+    Without stamps it counts samples, as before."""
+    ur, steer = -1000.0, (0.0, 0.0)
+    full = 1000.0 / (SEDAN.track_front / 2) * R_E          # FR's torque, straight wheels
+    c = chain(lag=True)
+    start = 7.0                                            # s, any stamp
+    for periods, at in ((0, 1), (1, 2), (4, 5), (4, 5)):
+        res = c.step(ur, 0.0, steer, U, 0.0, 0.3, FREE, omega_time=start + periods * DT)
+        assert res.torques[1] == pytest.approx(full * (1.0 - math.exp(-at * DT / 0.05)),
+                                               rel=1e-9), (periods, at)
+    c.reset()                                              # a reset forgets the last time
+    res = c.step(ur, 0.0, steer, U, 0.0, 0.3, FREE, omega_time=start + 100 * DT)
+    assert res.torques[1] == pytest.approx(full * (1.0 - math.exp(-DT / 0.05)), rel=1e-9)
+
+
 def test_slip_ceiling_releases_a_locked_wheel() -> None:
     c = chain()
     omegas = list(FREE)

@@ -103,19 +103,33 @@ class BrakeActuator:
         self.output = [0.0] * self.n if torques is None else [max(0.0, float(t))
                                                               for t in torques]
 
-    def step(self, commands: Sequence[float]) -> tuple[float, ...]:
-        """Advance one sample with ``commands`` held; return the new torques (>= 0)."""
-        tau, rate, dt, out = self._tau, self._rate, self.dt, self.output
+    def step(self, commands: Sequence[float], interval: float | None = None
+             ) -> tuple[float, ...]:
+        """Advance with ``commands`` held; return the new torques (>= 0).
+
+        ``interval`` [s]: the time to advance, the time since the previous sample (None: the
+        sample time ``dt``). A loop that skips samples (a real-time plant that dropped ticks,
+        a lost message) passes the time that actually went by, so the lag and the rate limit
+        keep to time, not to the count of samples; the step is exact for any interval. An
+        interval of 0 (the same sample again) leaves the torques where they are.
+        """
+        tau, rate, out = self._tau, self._rate, self.output
         if tau is None and rate is None:
             for i in range(self.n):
                 c = commands[i]
                 out[i] = c if c > 0.0 else 0.0
             return tuple(out)
+        dt, decay = self.dt, self._decay
+        if interval is not None and interval != dt:
+            if not interval > 0.0:              # no time went by (NaN included)
+                return tuple(out)
+            dt = interval
+            decay = math.exp(-dt / self.params.tau)
         for i in range(self.n):
             c = commands[i]
             c = c if c > 0.0 else 0.0
-            if rate is None:  # lag only: precomputed decay
-                y = c - (c - out[i]) * self._decay
+            if rate is None:  # lag only: the decay over dt
+                y = c - (c - out[i]) * decay
             else:
                 y = actuator_step(out[i], c, dt, tau, rate)
             out[i] = y if y > 0.0 else 0.0

@@ -12,7 +12,9 @@ Per sample (sample time dt = the controller's period):
    neglecting v_dot) unless given; a_x is 0 unless given (no longitudinal-acceleration
    signal on the allocator's inputs).
 3. Torque command ``T_i = F_i r_e``.
-4. Actuator (:mod:`vsc_allocator.actuator`): pressure build-up lag and rate limit.
+4. Actuator (:mod:`vsc_allocator.actuator`): pressure build-up lag and rate limit, advanced
+   by the time between this sample's measurement and the previous one's (the nominal dt when
+   either is unknown), so that skipped samples do not slow it.
 5. Slip ceiling (:mod:`vsc_allocator.slip_limiter`) on the actuator's output. The ceiling
    acts on the wheel's pressure itself (ABS outlet valves), so the actuator state is set to
    the limited torque: a re-apply after a release goes through the lag again.
@@ -65,6 +67,7 @@ class BrakeChain:
         self.dt = dt
         #: torques sent in the last sample [N m]: they act on the wheels until the next one
         self.applied: Quad = (0.0, 0.0, 0.0, 0.0)
+        self._time_prev: float | None = None     # omega_time of the last sample [s]
 
     def retune(self, allocation: AllocationParams, slip: SlipParams) -> None:
         """New allocation and slip-limiter parameters at run time (between two samples); the
@@ -78,13 +81,16 @@ class BrakeChain:
         self.actuator.reset()
         self.limiter.reset()
         self.applied = (0.0, 0.0, 0.0, 0.0)
+        self._time_prev = None
 
     def step(self, ur: float, uv: float, steer_angles: Sequence[float], u: float, v: float,
              r: float, omegas: Sequence[float] | None = None, a_x: float = 0.0,
              a_y: float | None = None, omega_time: float | None = None) -> ChainResult:
         """One sample: ``ur`` [N m], ``uv`` [N], front steer angles [rad], body velocities
         u, v [m/s] and yaw rate r [rad/s], wheel speeds [rad/s] (None: unknown) measured at
-        ``omega_time`` [s] (None: one sample after the previous ones)."""
+        ``omega_time`` [s] (None: one sample after the previous ones). The slip limiter's
+        wheel-speed differences and the actuator's lag and rate limit use the time between
+        the samples' ``omega_time``."""
         car = self.car
         if u < self.params.min_speed:
             alloc = zero_allocation(ur, uv)
@@ -96,7 +102,8 @@ class BrakeChain:
             levers = problem.levers
         r_e = car.rolling_radius
         f = alloc.forces
-        lagged = self.actuator.step((f[0] * r_e, f[1] * r_e, f[2] * r_e, f[3] * r_e))
+        lagged = self.actuator.step((f[0] * r_e, f[1] * r_e, f[2] * r_e, f[3] * r_e),
+                                    self._interval(omega_time))
         if omegas is None:
             v_wheels = None
         else:
@@ -110,3 +117,13 @@ class BrakeChain:
                     + levers[3] * t[3]) / r_e
         return ChainResult(t, achieved, ur - achieved, uv, alloc, limited,
                            tuple(self.limiter.slips))
+
+    def _interval(self, sample_time: float | None) -> float | None:
+        """Time since the previous sample [s] for the actuator; None (the nominal dt) when
+        either time is unknown. Within 1 ns of dt it is dt: the stamps are whole nanoseconds,
+        so a loop at its nominal rate steps the actuator by exactly dt."""
+        prev, self._time_prev = self._time_prev, sample_time
+        if sample_time is None or prev is None:
+            return None
+        interval = sample_time - prev
+        return self.dt if abs(interval - self.dt) < 1e-9 else interval
