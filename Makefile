@@ -7,9 +7,9 @@ PY := $(VENV)/bin/python
 PACKAGES := vsc_plant vsc_controller vsc_allocator vsc_bringup
 SETUP_FILES := $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
 
-# DDS discovery on loopback only; a domain per invocation (tests pick their own per test).
+# DDS discovery on loopback only. Every run claims a ROS domain of its own (each test, the
+# demo's workers, the benchmark, the soak: vsc_bringup.domains), unless ROS_DOMAIN_ID is set.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
-export ROS_DOMAIN_ID ?= $(shell echo $$(( $$$$ % 90 + 5 )))
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PYTHONDONTWRITEBYTECODE := 1
 

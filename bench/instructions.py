@@ -105,7 +105,8 @@ def main() -> int:
         return 0
     from vsc_bringup.dds import local_environment
     local_environment(os.environ)
-    os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 30))
+    from vsc_bringup.domains import own_domain_id
+    own_domain_id()   # ROS_DOMAIN_ID, else a domain claimed for this run
     result = {}
     for model, steer in (('linear', False), ('combined', False), ('combined', True)):
         name = f"plant step, python {model}{'+steer_terms' if steer else ''}"

@@ -122,7 +122,8 @@ def main() -> int:
     import os
     from vsc_bringup.dds import local_environment
     local_environment(os.environ)
-    domain = int(os.environ.get('ROS_DOMAIN_ID', str(60 + os.getpid() % 30)))
+    from vsc_bringup.domains import own_domain_id
+    domain = own_domain_id()      # ROS_DOMAIN_ID, else a domain claimed for this run
     print(f'recorder intake at saturation: {intake(domain):,.0f} messages/s')
     print(f'bag writer child at saturation: {writer():,.0f} messages/s')
     return 0

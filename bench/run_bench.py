@@ -29,9 +29,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from vsc_bringup.dds import local_environment  # noqa: E402
+from vsc_bringup.domains import own_domain_id  # noqa: E402
 
 local_environment(os.environ)
-os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 30))
+_DOMAIN_GIVEN = bool(os.environ.get('ROS_DOMAIN_ID', '').strip())
+own_domain_id()       # ROS_DOMAIN_ID, else a domain claimed for this run (vsc_bringup.domains)
 
 
 def _domain() -> int:
@@ -234,9 +236,13 @@ def main() -> int:
         # 6. the FMVSS 126 series of the evaluation
         if not args.no_fmvss:
             start = time.monotonic()
+            # its two workers claim domains of their own, unless the user gave one
+            env = dict(os.environ)
+            if not _DOMAIN_GIVEN:
+                del env['ROS_DOMAIN_ID']
             subprocess.run([sys.executable, '-m', 'vsc_bringup.evaluate', '--no-paper',
                             '--out', str(tmp / 'fmvss')], check=True,
-                           stdout=subprocess.DEVNULL)
+                           stdout=subprocess.DEVNULL, env=env)
             minutes = (time.monotonic() - start) / 60.0
             row('6. FMVSS 126 series (2 cars x 3 controllers, all runs)', '< 5', minutes,
                 'min', minutes < 5.0, 'as make demo runs it: backend numba where installed')

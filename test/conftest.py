@@ -8,57 +8,42 @@ topics.
 """
 from __future__ import annotations
 
-import fcntl
 import itertools
 import os
-import tempfile
 from pathlib import Path
 
 import pytest
 
+from vsc_bringup import domains
 from vsc_bringup.dds import local_environment
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 local_environment(os.environ)       # and Fast DDS's quick announcements (vsc_bringup.dds)
 
-# Fast DDS maps domain d to UDP ports 7400 + 250 d + ...; ids up to 101 are safe on Linux.
-# A domain in use is locked (flock on a file per id), so that two test runs at once, or a test
-# run beside a demo, never share one; the lock goes with the test (or the process).
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'vsc_ros_domains'
+# A domain in use is locked (vsc_bringup.domains), so that two test runs at once, or a test run
+# beside a demo or a benchmark, never share one; the lock goes with the test (or the process).
+# Each claim starts after the last one, so a test does not reuse the id its predecessor
+# released a moment ago (a child process of that test may still be going).
 _start = itertools.count(os.getpid() % 100)
-_held: list = []
+_held: list[domains.Domain] = []
 
 
-def _acquire_domain():
-    _LOCK_DIR.mkdir(exist_ok=True)
-    first = next(_start)
-    for k in range(100):
-        domain = 1 + (first + k) % 100
-        f = open(_LOCK_DIR / f'{domain}.lock', 'w')  # noqa: SIM115 - held while in use
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        return domain, f
-    raise RuntimeError('no free ROS domain id in 1..100')
+def _claim() -> domains.Domain:
+    return domains.claim(domains.FIRST + next(_start) % 100)
 
 
 def next_domain_id() -> int:
     """A domain id of its own, locked until this process ends (for module fixtures)."""
-    domain, f = _acquire_domain()
-    _held.append(f)
-    return domain
+    domain = _claim()
+    _held.append(domain)
+    return domain.id
 
 
 @pytest.fixture
 def domain_id():
     """A domain id of its own for one test, released afterwards."""
-    domain, f = _acquire_domain()
-    try:
-        yield domain
-    finally:
-        f.close()
+    with _claim() as domain:
+        yield domain.id
 
 
 @pytest.fixture(scope='module')

@@ -1,7 +1,8 @@
 """Run many ``vsc_run`` scenarios in parallel worker processes, each on a ROS domain of its own.
 
 Independent runs share nothing but the machine: each worker has its own ``ROS_DOMAIN_ID``
-(and DDS stays on loopback), so parallel runs never see each other's topics. A worker is one
+(claimed, :mod:`vsc_bringup.domains`, unless you set one) and DDS stays on loopback, so
+parallel runs never see each other's topics, nor those of tests or benchmarks beside them. A worker is one
 Python process that runs its share of the jobs one after the other in-process
 (:func:`vsc_bringup.run.run_scenario`, a fresh rclpy context per run), which saves the
 start-up of a process per run. Used by the evaluation job (``vsc_evaluate``).
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from vsc_bringup import domains
 from vsc_bringup.dds import local_environment
 
 
@@ -40,11 +42,24 @@ class JobResult:
     summary: str = ''
 
 
-def domain_block(workers: int) -> list[int]:
-    """``workers`` consecutive domain ids in 1..100, starting from ``ROS_DOMAIN_ID`` if set."""
-    base = int(os.environ.get('ROS_DOMAIN_ID', 1 + os.getpid() % 90))
-    base = max(1, min(base, 101 - workers))
-    return list(range(base, base + workers))
+def worker_domains(workers: int) -> tuple[list[int], list[domains.Domain]]:
+    """Domain ids for ``workers`` workers, and the claims that hold them (release them when
+    the workers are done). With ``ROS_DOMAIN_ID`` set: that id and the ones after it, as
+    given (not claimed); else ids claimed from :mod:`vsc_bringup.domains`, which no other
+    run of this project on the machine uses."""
+    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if given:
+        base = max(domains.FIRST, min(int(given), domains.LAST + 1 - workers))
+        return list(range(base, base + workers)), []
+    claims = []
+    try:
+        for _ in range(workers):
+            claims.append(domains.claim())
+    except RuntimeError:
+        for c in claims:
+            c.release()
+        raise
+    return [c.id for c in claims], claims
 
 
 def run_jobs(jobs: Sequence[Job], bag_root: Path, *, workers: int = 2,
@@ -57,8 +72,20 @@ def run_jobs(jobs: Sequence[Job], bag_root: Path, *, workers: int = 2,
     """
     bag_root.mkdir(parents=True, exist_ok=True)
     env = local_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
+    ids, claims = worker_domains(workers)
+    try:
+        return _run_workers(jobs, bag_root, ids, env, on_done, timeout_s)
+    finally:
+        for c in claims:
+            c.release()
+
+
+def _run_workers(jobs: Sequence[Job], bag_root: Path, ids: list[int], env: dict[str, str],
+                 on_done: Callable[[JobResult, int, int], None] | None,
+                 timeout_s: float) -> list[JobResult]:
+    workers = len(ids)
     procs = []
-    for w, domain in enumerate(domain_block(workers)):
+    for w, domain in enumerate(ids):
         share = [(i, j) for i, j in enumerate(jobs) if i % workers == w]
         if not share:
             continue

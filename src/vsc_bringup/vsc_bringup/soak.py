@@ -43,6 +43,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from vsc_bringup.dds import local_environment
+from vsc_bringup.domains import own_domain_id
 from vsc_plant import interface as itf
 from vsc_plant import wire
 from vsc_plant.ros_common import STREAM_QOS, StopOnSignals, make_executor, spin_until_done
@@ -154,7 +155,8 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
                           '-p', 'steer.maneuver:=constant', '-p', 'steer.amplitude_deg:=60.0',
                           '-p', 'speed.mode:=hold', '-p', 'lockstep_timeout:=0.05'], [])
     ctx = rclpy.context.Context()
-    rclpy.init(args=args, context=ctx, **({'domain_id': domain_id} if domain_id else {}))
+    rclpy.init(args=args, context=ctx,
+               **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes = []
     try:
         plant = PlantNode(context=ctx, parameter_overrides=[
@@ -233,11 +235,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help='probability that a message on a link is dropped or delayed')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--bag', type=Path)
-    ap.add_argument('--domain-id', type=int)
+    ap.add_argument('--domain-id', type=int,
+                    help='ROS domain id (default: ROS_DOMAIN_ID, else one claimed for this run, '
+                         'see vsc_bringup.domains)')
     args = ap.parse_args(argv)
     local_environment(os.environ)
     bag = args.bag or Path(tempfile.mkdtemp(prefix='vsc_soak_')) / 'bag'
-    return soak(args.duration, args.rate, args.seed, bag, args.domain_id, args.loss_rate)
+    domain = args.domain_id if args.domain_id is not None else own_domain_id()
+    return soak(args.duration, args.rate, args.seed, bag, domain, args.loss_rate)
 
 
 if __name__ == '__main__':

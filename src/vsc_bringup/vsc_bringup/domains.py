@@ -1,0 +1,86 @@
+"""ROS domain ids for this project's own runs on one machine, each held by a lock file.
+
+DDS participants on one domain find each other, so two runs on one domain answer each other's
+messages: a test's plant and a benchmark's controller make one confused loop. Every run of
+this project that picks a domain for itself (each test, ``make bench``, ``make soak``, the
+evaluation's workers) takes one with :func:`claim`: the first id in 1..100 that no other such
+run holds, held by an exclusive ``flock`` on ``<tmp>/vsc_ros_domains/<id>.lock`` until the run
+releases it or its process ends (the kernel drops the lock of a process that dies, so a
+killed run leaves no stale claim). A domain you give (``ROS_DOMAIN_ID``, ``--domain-id``) is
+used as given, not locked.
+
+Ids stop at 100: Fast DDS puts domain d on UDP ports 7400 + 250 d + ..., and ROS 2's guide
+to domain ids names 0-101 as the ids whose ports stay out of Linux's ephemeral range.
+Domain 0, DDS's default and so the domain of anything started without a domain, is never
+claimed.
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+from pathlib import Path
+from typing import IO, MutableMapping
+
+#: The ids :func:`claim` hands out.
+FIRST, LAST = 1, 100
+#: Where the lock files live (one per id; they stay, only their locks come and go).
+LOCK_DIR = Path(tempfile.gettempdir()) / 'vsc_ros_domains'
+
+_for_process: list['Domain'] = []      # claims kept for this process's life (own_domain_id)
+
+
+class Domain:
+    """A claimed domain id: ``id``; :meth:`release` (or leaving a ``with`` block) frees it."""
+
+    def __init__(self, domain_id: int, lock: IO[str]) -> None:
+        self.id = domain_id
+        self._lock: IO[str] | None = lock
+
+    def release(self) -> None:
+        """Free the id for other runs (closing the file drops its lock)."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+
+    def __enter__(self) -> 'Domain':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    def __repr__(self) -> str:
+        return f'Domain({self.id}{"" if self._lock is not None else ", released"})'
+
+
+def claim(start: int | None = None) -> Domain:
+    """The first id from ``start`` on (default: from this process's id, so that runs started
+    together do not all try the same ids first; wrapping after :data:`LAST`) that no other
+    run holds. Raises RuntimeError when all are taken."""
+    LOCK_DIR.mkdir(exist_ok=True)
+    span = LAST - FIRST + 1
+    first = (os.getpid() if start is None else start - FIRST) % span
+    for k in range(span):
+        domain_id = FIRST + (first + k) % span
+        f = open(LOCK_DIR / f'{domain_id}.lock', 'w')  # noqa: SIM115 - held while claimed
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        return Domain(domain_id, f)
+    raise RuntimeError(f'no free ROS domain id in {FIRST}..{LAST}: every one is held by a '
+                       f'run of this project (lock files in {LOCK_DIR})')
+
+
+def own_domain_id(env: MutableMapping[str, str] = os.environ) -> int:
+    """The domain of a run that needs one of its own: ``ROS_DOMAIN_ID`` if set in ``env``,
+    else an id claimed for the rest of this process and written to ``env`` (so that the
+    run's child processes inherit it)."""
+    given = env.get('ROS_DOMAIN_ID', '').strip()
+    if given:
+        return int(given)
+    domain = claim()
+    _for_process.append(domain)
+    env['ROS_DOMAIN_ID'] = str(domain.id)
+    return domain.id

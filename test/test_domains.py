@@ -1,0 +1,86 @@
+"""Domain ids claimed by lock files (vsc_bringup.domains): no two runs of the project share one.
+
+Each test points the lock directory at its own tmp_path, so it neither sees nor disturbs the
+claims of the suite it runs in.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from vsc_bringup import domains, jobs
+
+HOLD = '''
+import fcntl, sys, time
+f = open(sys.argv[1], 'w')
+fcntl.flock(f, fcntl.LOCK_EX)
+print('held', flush=True)
+time.sleep(60)
+'''
+
+
+@pytest.fixture
+def lock_dir(tmp_path, monkeypatch):
+    monkeypatch.setattr(domains, 'LOCK_DIR', tmp_path)
+    return tmp_path
+
+
+def test_claims_are_distinct_while_held_and_free_again_once_released(lock_dir):
+    a = domains.claim(start=7)
+    b = domains.claim(start=7)
+    assert (a.id, b.id) == (7, 8)
+    a.release()
+    with domains.claim(start=7) as c:
+        assert c.id == 7
+    assert domains.claim(start=7).id == 7          # released by the with block
+
+
+def test_an_id_another_process_holds_is_skipped_until_that_process_dies(lock_dir):
+    holder = subprocess.Popen([sys.executable, '-c', HOLD, str(lock_dir / '42.lock')],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        with domains.claim(start=42) as d:
+            assert d.id == 43
+        holder.kill()                              # the kernel drops a dead process's lock
+        holder.wait(timeout=10)
+        with domains.claim(start=42) as d:
+            assert d.id == 42
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+
+
+def test_claims_wrap_and_say_so_when_every_id_is_taken(lock_dir, monkeypatch):
+    monkeypatch.setattr(domains, 'FIRST', 5)
+    monkeypatch.setattr(domains, 'LAST', 7)
+    held = [domains.claim(start=7) for _ in range(3)]
+    assert [d.id for d in held] == [7, 5, 6]       # from 7 on, wrapping after LAST to FIRST
+    with pytest.raises(RuntimeError, match=r'no free ROS domain id in 5\.\.7'):
+        domains.claim()
+    held[1].release()
+    assert domains.claim().id == 5
+
+
+def test_own_domain_id_keeps_a_given_one_and_else_claims_one_for_the_process(lock_dir):
+    assert domains.own_domain_id({'ROS_DOMAIN_ID': '17'}) == 17
+    assert list(lock_dir.iterdir()) == []           # a given id is not claimed
+    env: dict[str, str] = {}
+    got = domains.own_domain_id(env)
+    assert env['ROS_DOMAIN_ID'] == str(got) and domains.FIRST <= got <= domains.LAST
+    with domains.claim(start=got) as other:         # held for the process: the next is another
+        assert other.id != got
+
+
+def test_evaluation_workers_claim_their_domains_unless_one_is_given(lock_dir, monkeypatch):
+    monkeypatch.delenv('ROS_DOMAIN_ID', raising=False)
+    ids, claims = jobs.worker_domains(3)
+    assert len(set(ids)) == 3 and [c.id for c in claims] == ids
+    again, more = jobs.worker_domains(3)
+    assert not set(again) & set(ids)                # held: a second evaluation gets others
+    for c in claims + more:
+        c.release()
+    monkeypatch.setenv('ROS_DOMAIN_ID', '99')
+    assert jobs.worker_domains(3) == ([98, 99, 100], [])  # as given, within 1..100
