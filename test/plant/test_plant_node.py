@@ -349,6 +349,56 @@ def test_realtime_integrates_an_answered_period_at_once_but_not_after_the_end(ro
         plant.destroy_node()
 
 
+def test_realtime_serializes_the_state_integrated_ahead_and_the_tick_sends_it(ros_context):
+    """With the period integrated on the answer, its state's messages are serialized then
+    too: the tick sends those bytes without serializing again, and they are the ones it
+    would have made itself. When the tick has integrated more periods than that one (a
+    catch-up), it sends the newest state's, not the prepared ones."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(
+        mode='realtime', duration=0.0, control_period=0.002))
+    sent: list[bytes] = []
+    made = []
+
+    class Publisher:
+        publish = sent.append
+
+    real_messages = plant.state_messages
+
+    def counted():
+        made.append(plant.k)
+        return real_messages()
+    plant.state_messages = counted
+    plant.pub_clock = plant.pub_odom = plant.pub_imu = plant.pub_joints = Publisher()
+    try:
+        plant._publish_and_wait()                        # the state at t = 0
+
+        def answer():
+            msg = JointState(name=list(itf.WHEELS), effort=[10.0, 0.0, 0.0, 0.0])
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant._awaiting,
+                                                                    1_000_000_000)
+            plant._on_brake(serialize_message(msg))
+        answer()                                         # integrates to 2 ms, serializes
+        assert made == [0, 1] and plant._prepared[0] == 1
+        fresh = real_messages()
+        sent.clear()
+        plant._ahead = False
+        plant._publish_and_wait()                        # the tick
+        assert made == [0, 1] and sent == list(fresh)    # the prepared bytes, the same ones
+        assert plant._prepared is None
+        assert sent[0] == plant.enc_clock.encode(0, 2_000_000)
+
+        answer()                                         # integrates to 4 ms, serializes
+        plant._ahead = False
+        plant._apply_newest_torque()
+        plant._step()                                    # a caught-up period: to 6 ms
+        sent.clear()
+        plant._publish_and_wait()
+        assert made == [0, 1, 2, 3] and sent == list(real_messages())
+        assert sent[0] == plant.enc_clock.encode(0, 6_000_000)
+    finally:
+        plant.destroy_node()
+
+
 def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=params(mode='realtime', duration=0.0))
     try:

@@ -36,8 +36,9 @@ Modes (parameter ``mode``):
     ``brake_timeout`` of simulation time old (the allocator died or stalled), zero torque is
     applied and the period counted (``stale_brake_ticks`` on /diagnostics). An answer to the
     newest state fixes the torque of the next period, so the plant integrates that period as
-    soon as it arrives, and the tick only publishes: the same result, with the RK4 step
-    moved out of the time between the tick and its state.
+    soon as it arrives and serializes the state's messages, and the tick only sends them: the
+    same messages, with the RK4 step, the state's outputs and the serialization moved out of
+    the time between the tick and its state.
     Simulation time is held to the wall clock. A tick that comes more than a period late
     makes rcl's timer drop the ticks that fell due meanwhile; the plant then integrates
     every one of those periods too (the same rules for the torque in each) and publishes
@@ -136,6 +137,7 @@ class PlantNode(Node):
         self._max_catch_up = round(node_params['max_catch_up'] * 1e9) // self._period_ns
         self._next_due_ns = 0    # realtime: the timer's next tick [steady ns], at the last one
         self._ahead = False      # realtime: the next period is integrated, its state not out
+        self._prepared: tuple[int, tuple[bytes, ...]] | None = None  # (k, its state's messages)
         self._brake_stale = False
         self.peer_wait = node_params['peer_wait']
         self.expected_subscribers = node_params['expected_subscribers']
@@ -213,33 +215,47 @@ class PlantNode(Node):
 
     def publish_state(self) -> None:
         """Publish clock, odometry, IMU and joint states for the current simulation time."""
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] == self.k:
+            clock, odom, imu, joints = prepared[1]
+        else:
+            clock, odom, imu, joints = self.state_messages()
+        self.pub_clock.publish(clock)
+        self.pub_odom.publish(odom)
+        self.pub_imu.publish(imu)
+        self.pub_joints.publish(joints)
+
+    def state_messages(self) -> tuple[bytes, bytes, bytes, bytes]:
+        """The serialized clock, odometry, IMU and joint-state messages of the current
+        simulation state (the brake torque reported is the one applied over the period that
+        led to it)."""
         sim = self.sim
         x = sim.state
         t = sim.t
         out = sim.outputs()
         sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
-        self.pub_clock.publish(self.enc_clock.encode(sec, nsec))
+        clock = self.enc_clock.encode(sec, nsec)
 
         psi, phi = x[2], x[6]
         cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
         cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
         qw, qx, qy, qz = cy * cr, cy * sr, sy * sr, sy * cr     # q_z(psi) * q_x(phi)
         # pose (x, y, 0), q; twist: linear (u, v, 0), angular (phi_dot, 0, r)
-        self.pub_odom.publish(self.enc_odom.encode(
-            sec, nsec, x[0], x[1], 0.0, qx, qy, qz, qw, x[3], x[4], 0.0, x[7], 0.0, x[5]))
+        odom = self.enc_odom.encode(
+            sec, nsec, x[0], x[1], 0.0, qx, qy, qz, qw, x[3], x[4], 0.0, x[7], 0.0, x[5])
         # orientation q, angular velocity as the twist, specific force (a_x, a_y, g)
-        self.pub_imu.publish(self.enc_imu.encode(
-            sec, nsec, qx, qy, qz, qw, x[7], 0.0, x[5], out.ax, out.ay, G))
+        imu = self.enc_imu.encode(sec, nsec, qx, qy, qz, qw, x[7], 0.0, x[5], out.ax, out.ay, G)
 
         sw = sim.steer.angle(t)
         sw_rate = sim.steer.rate_at(t)
         rate = sw_rate / self.ratio
         b = sim.brake
-        self.pub_joints.publish(self.enc_joints.encode(
+        joints = self.enc_joints.encode(
             sec, nsec,
             sw, out.steer[0], out.steer[1], *sim.wheel_angles,           # position
             sw_rate, rate, rate, x[8], x[9], x[10], x[11],               # velocity
-            0.0, 0.0, 0.0, b[0], b[1], b[2], b[3]))                      # effort
+            0.0, 0.0, 0.0, b[0], b[1], b[2], b[3])                       # effort
+        return clock, odom, imu, joints
 
     # ---- brake torque input ------------------------------------------------------------
     def _parse_brake(self, names: list[str],
@@ -306,6 +322,8 @@ class PlantNode(Node):
                 # waits for the tick, which then only publishes
                 self._apply_newest_torque()
                 self._ahead = self._step()
+                if self._ahead:     # and its messages: the tick then only sends them
+                    self._prepared = (self.k, self.state_messages())
         else:
             if self._awaiting is None or stamp != self._awaiting:
                 self.rejected += 1      # an answer to another step (late, or a foreign node)
