@@ -23,7 +23,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsc_plant.driver import SteerInput
-from vsc_plant.model import N_STATES, OMEGA, PSI, U, V, R, X, Y, PHI, P, LinearTyre, VehicleModel
+from vsc_plant.model import (N_STATES, OMEGA, PSI, U, V, R, X, Y, PHI, P, LinearTyre, VehicleModel,
+                             _at_load_is_its_own)
 from vsc_plant.sim import PlantSim, SimConfig
 from vsc_plant.tyre import Tyre, combined_at, load_tyre_set
 from vsc_plant.vehicle import load_preset
@@ -363,6 +364,64 @@ def test_replaced_tyres_without_the_at_load_calls_still_work(model):
     fast.advance(300)
     reference_advance(ref, 300)
     assert fast.state == ref.state and abs(fast.state[R]) > 0.01
+
+
+class _WetRoad(Tyre):
+    """A user's variant of the MF'94 tyre by subclassing: the readable curves scaled by 0.6,
+    at_load and the *_at functions inherited (they know nothing of the scaling)."""
+
+    __slots__ = ()
+
+    def fy0(self, alpha, fz):
+        return 0.6 * super().fy0(alpha, fz)
+
+    def mz0(self, alpha, fz):
+        return 0.6 * super().mz0(alpha, fz)
+
+    def linear_fx(self, kappa, fz, slip_stiffness):
+        return 0.6 * super().linear_fx(kappa, fz, slip_stiffness)
+
+    def combined(self, kappa, alpha, fz):
+        return tuple(0.6 * f for f in super().combined(kappa, alpha, fz))
+
+
+@pytest.mark.parametrize('model', ['combined', 'linear'])
+def test_a_tyre_subclass_that_changes_the_readable_curves_is_not_bypassed(model):
+    """The plant calls the at-load functions only where they compute the tyre's own curves:
+    a subclass overriding readable ones (not at_load) gets those called, with the load, and
+    the trajectory is the plainly written model's with that tyre, not the base tyre's."""
+    sims = [paper_sim(model, steer_on=True) for _ in range(3)]
+    for sim in sims[:2]:
+        sim.model.replace_tyres([_WetRoad(t.coefficients, t.cornering_scale, t.mu)
+                                 for t in sim.model.mf_tyres])
+    wet, wet_ref, dry = sims
+    wet.advance(300)
+    reference_advance(wet_ref, 300)
+    dry.advance(300)
+    assert wet.state == wet_ref.state
+    assert abs(wet.state[R] - dry.state[R]) > 0.01 * abs(dry.state[R])
+
+
+def test_which_tyres_take_the_at_load_functions():
+    """The rule behind it: a tyre whose class defines at_load, and whose subclasses change
+    none of the readable curves below it. A subclass that changes something else (a repr)
+    keeps the fast path, and so does one that brings its own at_load with its curves."""
+    class Named(Tyre):
+        __slots__ = ()
+
+        def __repr__(self):
+            return 'Named()'
+
+    class OwnFast(_WetRoad):
+        __slots__ = ()
+
+        def at_load(self, fz):
+            return super().at_load(fz)
+    tyre = paper_sim().model.mf_tyres[0]
+    k = (tyre.coefficients, tyre.cornering_scale, tyre.mu)
+    fast = [tyre, Named(*k), OwnFast(*k), LinearTyre(8e4)]
+    readable = [_WetRoad(*k), _ReadableOnly(tyre)]
+    assert [_at_load_is_its_own(t) for t in fast + readable] == [True] * 4 + [False] * 2
 
 
 # ---------------------------------------------------------------------------------------------

@@ -167,6 +167,27 @@ def _the_load(fz: float) -> float:
     return fz
 
 
+#: The readable tyre methods that the at-load functions stand for (vsc_plant.tyre).
+_READABLE_CURVES = ('fy0', 'mz0', 'fy0_mz0', 'fx0', 'linear_fx', 'combined',
+                    '_lateral', '_aligning', '_longitudinal')
+
+
+def _at_load_is_its_own(tyre: object) -> bool:
+    """Whether the tyre's ``at_load`` and ``*_at`` functions compute its own curves: it has
+    them, and its class overrides none of the readable curves below the class that defines
+    ``at_load``. A subclass of Tyre that changes ``fy0`` or ``combined`` (and not ``at_load``)
+    would otherwise be bypassed by the written-out functions of the class it extends."""
+    mro = type(tyre).__mro__
+    base = next((c for c in mro if 'at_load' in c.__dict__), None)
+    if base is None:
+        return False
+    for name in _READABLE_CURVES:
+        owner = next((c for c in mro if name in c.__dict__), None)
+        if owner is not None and owner is not base and issubclass(owner, base):
+            return False
+    return True
+
+
 class LinearTyre:
     """Linear tyre of the 2-DOF design model: Fy = C_alpha alpha, Fx = C_sigma kappa, Mz = 0.
 
@@ -305,12 +326,12 @@ class VehicleModel:
         # Per-wheel constants in wheel order, unpacked once per wheel: for held() the state
         # index of the slip angle, the tyre's at_load and pure-slip Fy, and the steer gains;
         # for _rates() the state indices, the tyre's calls, geometry and relaxation. A tyre
-        # without at_load (the readable interface of LinearTyre only) is called with the load
-        # itself in place of the tyre at load.
+        # without at_load of its own (the readable interface only, or a subclass that changes
+        # a readable curve) is called with the load itself in place of the tyre at load.
         held, wheels = [], []
         for i in range(4):
             tyre = self.tyres[i]
-            if hasattr(tyre, 'at_load'):
+            if _at_load_is_its_own(tyre):
                 calls = (tyre.at_load, tyre.fy0_at, tyre.fy0_mz0_at, tyre.linear_fx_at,
                          tyre.combined_at)
             else:
@@ -328,7 +349,10 @@ class VehicleModel:
 
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
         """Use other tyre objects (same interface as :class:`LinearTyre`), e.g. for checks of
-        the rigid-body equations without tyre forces."""
+        the rigid-body equations without tyre forces, or a subclass of
+        :class:`~vsc_plant.tyre.Tyre`. A tyre is called through its at-load functions only
+        where they compute its own curves; one that overrides a readable curve (``fy0``,
+        ``combined``, ...) and not ``at_load`` is called through its readable curves."""
         self.tyres = tuple(tyres)
         if slip_stiffness is not None:
             self.c_sigma = tuple(slip_stiffness)
