@@ -239,7 +239,7 @@ def main() -> int:
             # its two workers claim domains of their own, unless the user gave one
             env = dict(os.environ)
             if not _DOMAIN_GIVEN:
-                del env['ROS_DOMAIN_ID']
+                del env['ROS_DOMAIN_ID'], env['VSC_DOMAIN_CLAIMED']
             subprocess.run([sys.executable, '-m', 'vsc_bringup.evaluate', '--no-paper',
                             '--out', str(tmp / 'fmvss')], check=True,
                            stdout=subprocess.DEVNULL, env=env)

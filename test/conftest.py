@@ -69,7 +69,7 @@ def ros_env(domain_id):
     """Environment for a child process: loopback discovery and this test's domain."""
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_DOMAIN_ID'] = env[domains.CLAIMED_ENV] = str(domain_id)   # held for them
     return env
 
 

@@ -84,3 +84,50 @@ def test_evaluation_workers_claim_their_domains_unless_one_is_given(lock_dir, mo
         c.release()
     monkeypatch.setenv('ROS_DOMAIN_ID', '99')
     assert jobs.worker_domains(3) == ([98, 99, 100], [])  # as given, within 1..100
+
+
+def test_a_given_id_is_held_so_that_claims_skip_it(lock_dir):
+    held = domains.hold(42, env={})
+    assert held is not None and held.id == 42
+    with domains.claim(start=42) as other:          # a test or benchmark keeps off it
+        assert other.id == 43
+    assert domains.hold(42, env={}).id == 42        # this process holds it: held for it
+    held.release()
+    with domains.claim(start=42) as d:
+        assert d.id == 42
+
+
+def test_a_given_id_held_by_another_run_or_named_by_the_parent(lock_dir):
+    holder = subprocess.Popen([sys.executable, '-c', HOLD, str(lock_dir / '42.lock')],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        assert domains.hold(42, env={}) is None                     # another run's
+        # the parent that holds it for its children says so: no lock taken, none refused
+        for_child = domains.hold(42, env={domains.CLAIMED_ENV: '42'})
+        assert for_child is not None and for_child.id == 42
+        for_child.release()
+        assert domains.hold(42, env={}) is None                     # still the holder's
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+
+
+def test_vsc_run_says_when_its_domain_is_another_runs(lock_dir, capsys, monkeypatch):
+    from vsc_bringup import run
+    monkeypatch.delenv(domains.CLAIMED_ENV, raising=False)
+    holder = subprocess.Popen([sys.executable, '-c', HOLD, str(lock_dir / '42.lock')],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        assert run._hold_domain(42) is None
+        assert 'ROS domain 42 is in use by another run' in capsys.readouterr().err
+        monkeypatch.setenv('ROS_DOMAIN_ID', '43')                   # from the environment
+        claim = run._hold_domain(None)
+        assert claim.id == 43 and capsys.readouterr().err == ''
+        claim.release()
+        monkeypatch.setenv('ROS_DOMAIN_ID', '0')                    # DDS's default: no lock
+        assert run._hold_domain(None) is None and list(lock_dir.glob('0.lock')) == []
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)

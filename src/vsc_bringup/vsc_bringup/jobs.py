@@ -74,14 +74,14 @@ def run_jobs(jobs: Sequence[Job], bag_root: Path, *, workers: int = 2,
     env = local_environment(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST'))
     ids, claims = worker_domains(workers)
     try:
-        return _run_workers(jobs, bag_root, ids, env, on_done, timeout_s)
+        return _run_workers(jobs, bag_root, ids, env, bool(claims), on_done, timeout_s)
     finally:
         for c in claims:
             c.release()
 
 
 def _run_workers(jobs: Sequence[Job], bag_root: Path, ids: list[int], env: dict[str, str],
-                 on_done: Callable[[JobResult, int, int], None] | None,
+                 claimed: bool, on_done: Callable[[JobResult, int, int], None] | None,
                  timeout_s: float) -> list[JobResult]:
     workers = len(ids)
     procs = []
@@ -96,7 +96,9 @@ def _run_workers(jobs: Sequence[Job], bag_root: Path, ids: list[int], env: dict[
         log = open(bag_root / f'.worker_{w}.log', 'w', encoding='utf-8')  # noqa: SIM115
         procs.append((subprocess.Popen(
             [sys.executable, '-m', 'vsc_bringup.jobs', str(batch)], stdout=subprocess.PIPE,
-            stderr=log, text=True, env=dict(env, ROS_DOMAIN_ID=str(domain))), log))
+            stderr=log, text=True, env=dict(env, ROS_DOMAIN_ID=str(domain),
+                                            **({domains.CLAIMED_ENV: str(domain)}
+                                               if claimed else {}))), log))
     results: dict[int, JobResult] = {}
     deadline = time.monotonic() + timeout_s
     # read the workers' result lines as they come (one JSON object per finished job)

@@ -34,6 +34,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
+from vsc_bringup import domains
 from vsc_bringup.dds import local_environment
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.sim import BACKENDS
@@ -595,13 +596,38 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     from vsc_bringup.bag.writer import check_bag_folder
     check_bag_folder(bag)             # refused before any node is built
     writer = args.bag_writer
-    if args.processes:
-        return run_processes(ros_args, bag, progress_s=args.progress, domain_id=args.domain_id,
-                             compression=args.compression, executor=args.executor,
-                             bag_writer=writer)
-    return run_in_process(ros_args, bag, executor=args.executor, progress_s=args.progress,
-                          domain_id=args.domain_id, compression=args.compression,
-                          bag_writer=writer)
+    claim = _hold_domain(args.domain_id)
+    try:
+        if args.processes:
+            return run_processes(ros_args, bag, progress_s=args.progress,
+                                 domain_id=args.domain_id, compression=args.compression,
+                                 executor=args.executor, bag_writer=writer)
+        return run_in_process(ros_args, bag, executor=args.executor, progress_s=args.progress,
+                              domain_id=args.domain_id, compression=args.compression,
+                              bag_writer=writer)
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def _hold_domain(domain_id: int | None) -> domains.Domain | None:
+    """Hold the run's ROS domain (``--domain-id``, else ``ROS_DOMAIN_ID``; none for DDS's
+    default, 0) while it runs, so that tests and benchmarks, which claim theirs, keep off it
+    (:mod:`vsc_bringup.domains`). If another run of the project holds it, say so: the two
+    runs would answer each other's messages."""
+    if domain_id is None:
+        try:
+            domain_id = int(os.environ.get('ROS_DOMAIN_ID', '').strip() or 0)
+        except ValueError:
+            return None                   # rclpy says what is wrong with it
+    if domain_id <= 0:
+        return None
+    claim = domains.hold(domain_id)
+    if claim is None:
+        print(f'vsc_run: ROS domain {domain_id} is in use by another run of this project on '
+              'this machine (a test, a benchmark, another vsc_run): the two would answer '
+              "each other's messages", file=sys.stderr)
+    return claim
 
 
 def main(argv: Sequence[str] | None = None) -> int:
