@@ -29,7 +29,7 @@ _held: list[domains.Domain] = []
 
 
 def _claim() -> domains.Domain:
-    return domains.claim(domains.FIRST + next(_start) % 100)
+    return domains.claim(domains.FIRST + next(_start))     # claim() wraps it into its ids
 
 
 def next_domain_id() -> int:

@@ -79,6 +79,14 @@ class FakeAllocator(Node):
             time.sleep(self.stall[1])
 
 
+def brake_answer(plant, effort=(10.0, 0.0, 0.0, 0.0), ns=None):
+    """Hand the plant a brake-torque message stamped ``ns`` (default: the state it awaits)."""
+    msg = JointState(name=list(itf.WHEELS), effort=list(effort))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+        plant._awaiting if ns is None else ns, 1_000_000_000)
+    plant._on_brake(serialize_message(msg))
+
+
 def spin_until(executor, condition, timeout=30.0):
     deadline = time.monotonic() + timeout
     while not condition() and time.monotonic() < deadline:
@@ -330,20 +338,14 @@ def test_realtime_integrates_an_answered_period_at_once_but_not_after_the_end(ro
         mode='realtime', duration=0.0, control_period=0.002))
     try:
         plant._publish_and_wait()                        # the state at t = 0 is out
-
-        def answer():
-            msg = JointState(name=list(itf.WHEELS), effort=[10.0, 0.0, 0.0, 0.0])
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant._awaiting,
-                                                                    1_000_000_000)
-            plant._on_brake(serialize_message(msg))
-        answer()
+        brake_answer(plant)
         assert (plant.k, plant._ahead, plant.sim.brake) == (1, True, (10.0, 0.0, 0.0, 0.0))
-        answer()                                         # the same state again: no second step
+        brake_answer(plant)                              # the same state again: no second step
         assert plant.k == 1
         plant._ahead = False
         plant._publish_and_wait()                        # the state at 2 ms
         plant.done.set_result(True)
-        answer()
+        brake_answer(plant)
         assert (plant.k, plant.sim.t) == (1, pytest.approx(0.002))
     finally:
         plant.destroy_node()
@@ -371,13 +373,7 @@ def test_realtime_serializes_the_state_integrated_ahead_and_the_tick_sends_it(ro
     plant.pub_clock = plant.pub_odom = plant.pub_imu = plant.pub_joints = Publisher()
     try:
         plant._publish_and_wait()                        # the state at t = 0
-
-        def answer():
-            msg = JointState(name=list(itf.WHEELS), effort=[10.0, 0.0, 0.0, 0.0])
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant._awaiting,
-                                                                    1_000_000_000)
-            plant._on_brake(serialize_message(msg))
-        answer()                                         # integrates to 2 ms, serializes
+        brake_answer(plant)                              # integrates to 2 ms, serializes
         assert made == [0, 1] and plant._prepared[0] == 1
         fresh = real_messages()
         sent.clear()
@@ -387,7 +383,7 @@ def test_realtime_serializes_the_state_integrated_ahead_and_the_tick_sends_it(ro
         assert plant._prepared is None
         assert sent[0] == plant.enc_clock.encode(0, 2_000_000)
 
-        answer()                                         # integrates to 4 ms, serializes
+        brake_answer(plant)                              # integrates to 4 ms, serializes
         plant._ahead = False
         plant._apply_newest_torque()
         plant._step()                                    # a caught-up period: to 6 ms
@@ -403,15 +399,10 @@ def test_realtime_refuses_answers_with_stamps_backwards_or_ahead(ros_context):
     plant = PlantNode(context=ros_context, parameter_overrides=params(mode='realtime', duration=0.0))
     try:
         plant._awaiting = 5_000_000                   # the last state published: t = 5 ms
-
-        def answer(ns, effort):
-            msg = JointState(name=list(itf.WHEELS), effort=effort)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-            plant._on_brake(serialize_message(msg))
-        answer(5_000_000, [10.0, 0.0, 0.0, 0.0])
+        brake_answer(plant, [10.0, 0.0, 0.0, 0.0], ns=5_000_000)
         assert plant._newest == (10.0, 0.0, 0.0, 0.0)
-        answer(4_000_000, [20.0, 0.0, 0.0, 0.0])      # backwards: refused
-        answer(9_000_000, [30.0, 0.0, 0.0, 0.0])      # ahead of the last state: refused
+        brake_answer(plant, [20.0, 0.0, 0.0, 0.0], ns=4_000_000)  # backwards: refused
+        brake_answer(plant, [30.0, 0.0, 0.0, 0.0], ns=9_000_000)  # ahead of the state: refused
         assert plant._newest == (10.0, 0.0, 0.0, 0.0)
         assert plant.rejected == 2
     finally:

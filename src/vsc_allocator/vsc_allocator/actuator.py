@@ -124,7 +124,7 @@ class BrakeActuator:
             if not interval > 0.0:              # no time went by (NaN included)
                 return tuple(out)
             dt = interval
-            decay = math.exp(-dt / self.params.tau)
+            decay = math.exp(-dt / tau) if rate is None else None   # (lag only uses it)
         for i in range(self.n):
             c = commands[i]
             c = c if c > 0.0 else 0.0

@@ -64,7 +64,7 @@ class Domain:
         self.release()
 
     def __repr__(self) -> str:
-        return f'Domain({self.id}{"" if self._lock is not None else ", released"})'
+        return f'Domain({self.id})'
 
 
 def claim(start: int | None = None) -> Domain:

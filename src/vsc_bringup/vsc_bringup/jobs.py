@@ -2,8 +2,8 @@
 
 Independent runs share nothing but the machine: each worker has its own ``ROS_DOMAIN_ID``
 (claimed, :mod:`vsc_bringup.domains`, unless you set one) and DDS stays on loopback, so
-parallel runs never see each other's topics, nor those of tests or benchmarks beside them. A worker is one
-Python process that runs its share of the jobs one after the other in-process
+parallel runs never see each other's topics, nor those of tests or benchmarks beside them.
+A worker is one Python process that runs its share of the jobs one after the other in-process
 (:func:`vsc_bringup.run.run_scenario`, a fresh rclpy context per run), which saves the
 start-up of a process per run. Used by the evaluation job (``vsc_evaluate``).
 
