@@ -364,6 +364,29 @@ def test_tripped_watchdog_answers_each_state_with_zero(harness) -> None:
     assert last and max(last[-1].effort) > 0.0
 
 
+def test_a_new_run_starts_the_allocator_afresh(harness) -> None:
+    """The controller is dead and the plant is started again: the tripped watchdog answers
+    the new run's states with zero, although their stamps are older than those it answered
+    in the first run (each stamp is answered once, so without the new-run rule it would
+    skip them all and a lockstep plant would wait out every step)."""
+    h = harness
+    h.set_clock(4.0)
+    h.send_state(4.0)
+    assert h.spin_until(lambda: h.alloc.has_state)
+    h.send_wrench(4.0, -1500.0)
+    h.answer(4.0)
+    h.set_clock(4.2)
+    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+    h.send_state(4.201)
+    h.answer(4.201)
+    h.set_clock(0.5)                               # the new run's clock
+    for t in (0.5, 0.501):
+        h.send_state(t)
+        torque, _ = h.answer(t)
+        assert list(torque.effort) == [0.0] * 4
+    assert h.alloc.new_runs == 1
+
+
 def test_run_time_parameter_changes(harness) -> None:
     """Writable: allocator.*, slip.*, watchdog_timeout, each checked as at start-up."""
     from rclpy.parameter_client import AsyncParameterClient

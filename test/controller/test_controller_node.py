@@ -213,6 +213,43 @@ def test_stamp_sync_unit():
     assert s.incomplete == 2                       # stamp 8 discarded when 9 completed
 
 
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_a_state_from_a_new_run_starts_the_controller_afresh(harness):
+    """A plant started again (or a bag played again) while the node runs: its first state,
+    more than state_timeout (0.05 s) before the last answered one, is a new run and is
+    answered; the controller starts from its initial state, so the new run's answers equal
+    the first run's. A state only 10 ms older stays a late one, dropped."""
+    def values(k):
+        w, est = harness.got['wrench'][k].wrench, harness.got['estimate'][k].vector
+        return w.force.y, w.torque.z, est.x, est.y, est.z
+
+    harness.send(10.0)
+    harness.send(10.001)                           # adapts: estimates away from p^(0) = 0
+    assert harness.wait_outputs(2)
+    assert values(1)[2] != 0.0
+    harness.send(9.991)                            # 10 ms old: out of order, not a new run
+    harness.spin_until(lambda: False, 0.3)
+    assert len(harness.got['wrench']) == 2 and harness.ctl.dropped['late'] == 3   # 3 topics
+    harness.send(1.0)
+    harness.send(1.001)
+    assert harness.wait_outputs(4)
+    assert [values(k) for k in (2, 3)] == [values(k) for k in (0, 1)]
+    assert harness.got['wrench'][2].header.stamp == Time(sec=1)
+    assert harness.ctl.counts['new_run'] == 1 and harness.ctl.counts['gap'] == 0
+
+
+def test_stamp_sync_forgets_its_stamps_on_clear():
+    s = StampSync(2)
+    s.add(5, 0, 'a')
+    assert s.add(5, 1, 'b') == ['a', 'b']
+    s.add(6, 0, 'c')                               # pending
+    s.clear()
+    assert s.last is None
+    assert s.add(6, 1, 'd') is None                # the pending half of 6 is gone
+    assert s.add(1, 0, 'e') is None and s.add(1, 1, 'f') == ['e', 'f']
+    assert (s.late, s.incomplete) == (0, 0)
+
+
 @pytest.mark.parametrize('harness', [{'controller__preset': 'paper'}], indirect=True)
 def test_stale_state_on_sim_time_gives_zero(harness):
     assert harness.ctl.get_parameter('use_sim_time').value is True      # the default

@@ -37,6 +37,14 @@ counted (``unmatched``). Until both a joint state and an odometry
 message have been received, the brake torques are zero (published, so a lockstep loop
 continues).
 
+A new run: an input (odometry, joint state or wrench) stamped more than
+``watchdog_timeout`` before the newest stamp seen (a plant started again, a bag played
+again, while this node kept running) makes the node start afresh: the buffered states and the
+pending wrench are dropped, the brake chain is reset (actuator, slip limiter, applied
+torques), the last good request is zero; logged and counted (``new_runs``). Without this the
+watchdog's zero answers would skip every state of the new run (they answer each stamp once,
+newest first) and the slip limiter would difference wheel speeds across the two runs.
+
 Safety:
 
 * Watchdog: a timer on the node clock (``use_sim_time`` defaults to True here) checks the
@@ -87,7 +95,7 @@ from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
                                   by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for)
+                                  main_for, starts_new_run)
 
 from vsc_allocator.actuator import ACTUATOR_SPECS, ActuatorParams
 from vsc_allocator.allocation import ALLOCATION_SPECS, AllocationParams, AllocatorCar
@@ -174,6 +182,8 @@ class AllocatorNode(Node):
         self._request = (0.0, 0.0)  # last good (Ur, Uv)
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
         self._zero_answered_ns = -1     # the last state answered with zero while tripped
+        self._newest_ns: int | None = None   # the newest stamp of any input (new runs)
+        self.new_runs = 0
 
         self._pub_torque = self.create_publisher(JointState, interface.BRAKE_TORQUE, STREAM_QOS)
         self._pub_moment = self.create_publisher(Vector3Stamped, interface.ALLOCATOR_MOMENT,
@@ -191,7 +201,7 @@ class AllocatorNode(Node):
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs and watchdog',
             lambda: {'answered': self.answered, 'unmatched_stamps': self.unmatched,
-                     'watchdog_trips': self.watchdog_trips,
+                     'watchdog_trips': self.watchdog_trips, 'new_runs': self.new_runs,
                      **{f'refused_{k}': v for k, v in self.rejected.items()}},
             faults=('unmatched_stamps', 'watchdog_trips', 'refused_wrench',
                     'refused_joint_states', 'refused_odom'))
@@ -253,7 +263,8 @@ class AllocatorNode(Node):
         if not _finite(u, v, r):
             self._reject('odom', 'non-finite twist')
             return
-        self._odom.append((wire.stamp_ns(stamp), u, v, r))
+        ns = self._follow_time(stamp)
+        self._odom.append((ns, u, v, r))
         self._try_answer()
         self._answer_while_tripped()
 
@@ -287,9 +298,28 @@ class AllocatorNode(Node):
         if reason is not None:
             self._reject('joint_states', reason)
             return
-        self._joints.append((wire.stamp_ns(stamp), steer, omegas))
+        self._joints.append((self._follow_time(stamp), steer, omegas))
         self._try_answer()
         self._answer_while_tripped()
+
+    def _follow_time(self, stamp: Any) -> int:
+        """The stamp in ns, after starting afresh if it begins a new run (module docstring)."""
+        ns = wire.stamp_ns(stamp)
+        newest = self._newest_ns
+        if starts_new_run(newest, ns, self._watch.timeout_ns):
+            self.new_runs += 1
+            self.get_logger().info(
+                f'input time went back from {newest * 1e-9:.3f} s to {ns * 1e-9:.3f} s: a new '
+                'run; the states, the pending wrench and the brake chain start afresh')
+            self._odom.clear()
+            self._joints.clear()
+            self._pending = None
+            self._request = (0.0, 0.0)
+            self._zero_answered_ns = -1
+            self.chain.reset()
+            newest = None
+        self._newest_ns = ns if newest is None or ns > newest else newest
+        return ns
 
     def _answer_while_tripped(self) -> None:
         """While the watchdog holds the brakes released, answer each new state with zero.
@@ -315,6 +345,7 @@ class AllocatorNode(Node):
             self._reject('wrench', f'malformed: {err}')
             return
         uv, ur = wrench[1], wrench[5]               # force.y, torque.z
+        self._follow_time(stamp)
         if frame != interface.BASE_FRAME:
             self._reject('wrench', f'frame {frame!r} is not '
                                    f"'{interface.BASE_FRAME}'; answering with the last good request")

@@ -29,6 +29,12 @@ counted), and incomplete older sets are discarded when a newer set completes. dt
 difference of consecutive stamps; the first step, and the first after a gap longer than
 ``controller.state_timeout`` or a refused state, does not integrate (adaptation, integral).
 
+A new run: a state stamped more than ``controller.state_timeout`` before the last complete
+set (a plant started again, a bag played again, while this node kept running) makes the node
+start afresh: the synchroniser forgets its stamps, the controller returns to its initial
+state (:meth:`Controller.reset`: estimates cf0/cr0, integrators), it is logged and counted
+(``new_run``). Without this every state of the new run would be dropped as late.
+
 On the wire: the three inputs are subscribed raw and decoded by :mod:`vsc_plant.wire` (only
 the fields above); the outputs are published as bytes built from templates. Bytes that are
 not a well-formed message of the topic's type are refused and counted as ``bad_input``.
@@ -79,7 +85,7 @@ from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
                                   by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for)
+                                  main_for, starts_new_run)
 
 from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
                                  ControllerOutput, make_controller, registered)
@@ -122,6 +128,11 @@ class StampSync:
         self.last: int | None = None
         self.late = 0
         self.incomplete = 0
+
+    def clear(self) -> None:
+        """Forget every stamp (a new run of the source); the counts stay."""
+        self._pending.clear()
+        self.last = None
 
     def add(self, key: int, slot: int, msg: Any) -> list[Any] | None:
         if self.last is not None and key <= self.last:
@@ -173,7 +184,7 @@ class ControllerNode(Node):
         self._prev_ns: int | None = None
         self._last = ControllerOutput.zero()
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
-                       'bad_output': 0, 'timeout': 0}
+                       'bad_output': 0, 'timeout': 0, 'new_run': 0}
         self._sync = StampSync(3)
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs', lambda: dict(self.counts),
@@ -266,10 +277,27 @@ class ControllerNode(Node):
                                           throttle_duration_sec=5.0)
                 return
             key = wire.stamp_ns(msg[0])
+            if starts_new_run(self._sync.last, key, self._timeout_ns):
+                self._new_run(key)
             complete = self._sync.add(key, slot, msg)
             if complete is not None:
                 self._step(key, *complete)
         return on_message
+
+    def _new_run(self, key: int) -> None:
+        """The states' time went back (a restarted plant, a bag played again): start afresh.
+
+        Without this every state of the new run would be older than the last one answered
+        and dropped as late, and a lockstep plant would wait out every step.
+        """
+        self.counts['new_run'] += 1
+        self.get_logger().info(
+            f'state time went back from {self._sync.last * 1e-9:.3f} s to {key * 1e-9:.3f} s: '
+            'a new run; the controller starts again from its initial state')
+        self._sync.clear()
+        self.controller.reset()
+        self._prev_ns = None
+        self._last = ControllerOutput.zero()
 
     def _input(self, key: int, odom: tuple, imu: tuple, js: tuple) -> ControllerInput | None:
         """The controller's input from decoded odometry, IMU and joint state, or None."""

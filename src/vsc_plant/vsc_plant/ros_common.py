@@ -197,6 +197,19 @@ def by_prefix(values: dict[str, Any], prefix: str) -> dict[str, Any]:
     return {k[len(prefix):]: v for k, v in values.items() if k.startswith(prefix)}
 
 
+def starts_new_run(newest_ns: int | None, ns: int, tolerance_ns: int) -> bool:
+    """Whether an input stamped ``ns`` belongs to a new run of its source.
+
+    One publisher's stamps only grow: a stamp older than the newest one seen (``newest_ns``,
+    None for none yet) by more than ``tolerance_ns`` (the consumer's staleness timeout) comes
+    from a plant started again, or a bag replayed again, while this node kept running. The
+    consumer then starts afresh, as the sim-time convention of ROS asks of nodes when time
+    jumps back (tf2's buffer clears itself on a jump back in time). Stamps older by less are
+    out of order, not a new run.
+    """
+    return newest_ns is not None and newest_ns - ns > tolerance_ns
+
+
 class Watchdog:
     """Supervision of a stream on a clock in integer nanoseconds (a node clock: sim time).
 
