@@ -212,6 +212,60 @@ def test_loop_plays_again_until_sigint_and_exits_0(bag, recorded, ros_context, r
     assert got[len(one_pass):len(one_pass) + 100] == one_pass[:100]   # from the start again
 
 
+def test_a_controller_answers_a_looped_replay_again_from_its_initial_state(
+        bag, recorded, ros_context, ros_env, domain_id):
+    """``controller`` running, the bag's plant topics played twice (``--loop``): the second
+    pass is a new run for the controller (its states go back in time), so it starts from its
+    initial estimates and answers the pass's first states with the bytes it answered the run
+    with. Before the new-run rule it dropped every state of the second pass as late.
+
+    The controller's queues are keep-last 10, so a stall of this process longer than 10
+    periods loses a state (and changes the answers after it): only the first 50 answers of
+    the second pass are compared, so a state lost in the first pass does not matter."""
+    from sensor_msgs.msg import JointState
+
+    from vsc_controller.node import ControllerNode
+    from vsc_plant import wire
+
+    types = {**message_types(), itf.JOINT_STATES: JointState}
+    wrenches = [raw for _, raw in recorded[itf.WRENCH]]
+    assert len(wrenches) == len(recorded[itf.ODOM])
+    listener = Listener(ros_context, [itf.WRENCH], types)
+    ctl = ControllerNode(context=ros_context)     # defaults: the bag's tuned gains, sedan
+    listener.ex.add_node(ctl)
+    got = listener.got[itf.WRENCH]
+    scan = {'seen': 0, 'last': -1, 'split': None}
+
+    def second_pass() -> int | None:
+        """Index of the first answer stamped before the one before it (scanned once each)."""
+        while scan['split'] is None and scan['seen'] < len(got):
+            ns = wire.stamp_ns(wire.decode_wrench(got[scan['seen']])[0])
+            if ns < scan['last']:
+                scan['split'] = scan['seen']
+            scan['last'] = ns
+            scan['seen'] += 1
+        return scan['split']
+
+    try:
+        proc = start_replay(ros_env, bag, '--topics', itf.ODOM, itf.IMU, itf.JOINT_STATES,
+                            '--loop', '--depth', 0, '--domain-id', domain_id)
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None and (
+                second_pass() is None or len(got) < scan['split'] + 50):
+            listener.ex.spin_once(timeout_sec=0.02)
+        proc.send_signal(signal.SIGINT)
+        rc, out, err = listener.run(proc)
+    finally:
+        listener.ex.remove_node(ctl)
+        ctl.destroy_node()
+        listener.close()
+    assert rc == 0, err
+    split = second_pass()
+    assert split is not None, (len(got), ctl.counts, ctl.dropped)
+    assert got[split:split + 50] == wrenches[:50]
+    assert ctl.counts['new_run'] == 1
+
+
 def test_recorded_qos_is_offered_and_a_changed_type_hash_is_reported(
         tmp_path, ros_context, ros_env, domain_id):
     from nav_msgs.msg import Odometry
