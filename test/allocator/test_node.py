@@ -387,6 +387,34 @@ def test_a_new_run_starts_the_allocator_afresh(harness) -> None:
     assert h.alloc.new_runs == 1
 
 
+def test_a_new_run_needs_a_whole_state_and_its_wrench_waits_for_it(harness) -> None:
+    """A stray odometry message with an old stamp starts nothing. A new run's wrench that
+    comes before its state waits for that state (it is not answered with the previous run's
+    newest one), and the state starts the run: the answer is the closed form of a fresh
+    allocator, with its own stamp's state."""
+    h = harness
+    h.set_clock(4.0)
+    h.send_state(4.0)
+    assert h.spin_until(lambda: h.alloc.has_state)
+    h.send_wrench(4.0, -1500.0)
+    h.answer(4.0)
+    od = Odometry()
+    od.header.stamp = stamp(0.2)
+    od.twist.twist.linear.x = U
+    h.odom.publish(od)                             # half a state, 3.8 s old
+    h.spin_for(0.2)
+    assert h.alloc.new_runs == 0
+    h.send_state(4.001)                            # the first run goes on
+    h.send_wrench(4.001, -1500.0)
+    h.answer(4.001)
+    h.set_clock(0.5)
+    h.send_wrench(0.5, -1500.0)                    # the new run's wrench, then its state
+    h.send_state(0.5)
+    torque, _ = h.answer(0.5)
+    assert list(torque.effort) == pytest.approx([0.0, fr_torque(-1500.0), 0.0, 0.0], rel=1e-9)
+    assert h.alloc.new_runs == 1 and h.alloc.unmatched == 0
+
+
 def test_run_time_parameter_changes(harness) -> None:
     """Writable: allocator.*, slip.*, watchdog_timeout, each checked as at start-up."""
     from rclpy.parameter_client import AsyncParameterClient

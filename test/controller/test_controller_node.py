@@ -218,7 +218,8 @@ def test_a_state_from_a_new_run_starts_the_controller_afresh(harness):
     """A plant started again (or a bag played again) while the node runs: its first state,
     more than state_timeout (0.05 s) before the last answered one, is a new run and is
     answered; the controller starts from its initial state, so the new run's answers equal
-    the first run's. A state only 10 ms older stays a late one, dropped."""
+    the first run's. A state only 10 ms older stays a late one, dropped; a single old
+    message is held, and starts nothing."""
     def values(k):
         w, est = harness.got['wrench'][k].wrench, harness.got['estimate'][k].vector
         return w.force.y, w.torque.z, est.x, est.y, est.z
@@ -230,6 +231,9 @@ def test_a_state_from_a_new_run_starts_the_controller_afresh(harness):
     harness.send(9.991)                            # 10 ms old: out of order, not a new run
     harness.spin_until(lambda: False, 0.3)
     assert len(harness.got['wrench']) == 2 and harness.ctl.dropped['late'] == 3   # 3 topics
+    harness.send(2.0, parts=('odom',))             # one stray old message: no new run
+    harness.spin_until(lambda: False, 0.3)
+    assert len(harness.got['wrench']) == 2 and harness.ctl.counts['new_run'] == 0
     harness.send(1.0)
     harness.send(1.001)
     assert harness.wait_outputs(4)
@@ -238,16 +242,24 @@ def test_a_state_from_a_new_run_starts_the_controller_afresh(harness):
     assert harness.ctl.counts['new_run'] == 1 and harness.ctl.counts['gap'] == 0
 
 
-def test_stamp_sync_forgets_its_stamps_on_clear():
-    s = StampSync(2)
-    s.add(5, 0, 'a')
-    assert s.add(5, 1, 'b') == ['a', 'b']
-    s.add(6, 0, 'c')                               # pending
-    s.clear()
-    assert s.last is None
-    assert s.add(6, 1, 'd') is None                # the pending half of 6 is gone
-    assert s.add(1, 0, 'e') is None and s.add(1, 1, 'f') == ['e', 'f']
-    assert (s.late, s.incomplete) == (0, 0)
+def test_stamp_sync_starts_a_new_run_only_with_a_complete_old_set():
+    s = StampSync(2, new_run_ns=50)
+    s.add(1000, 0, 'a')
+    assert s.add(1000, 1, 'b') == ['a', 'b']
+    s.add(1001, 0, 'c')                            # pending, of the first run
+    assert s.add(960, 0, 'x') is None and s.late == 1       # 40 ns old: late
+    assert s.add(10, 1, 'stray') is None           # 990 ns old: held, not a run yet
+    assert (s.last, s.new_runs) == (1000, 0)
+    assert s.add(1001, 1, 'd') == ['c', 'd']       # the first run goes on
+    assert s.add(20, 0, 'e') is None
+    assert s.add(20, 1, 'f') == ['e', 'f']         # a complete old set: a new run
+    assert (s.last, s.new_runs, s.late) == (20, 1, 1)
+    assert s.incomplete == 1                       # the stray 10 went when 1001 completed
+    assert s.add(21, 0, 'g') is None and s.add(21, 1, 'h') == ['g', 'h']
+    assert StampSync(2).add(5, 0, 'i') is None     # without new_run_ns: never
+    never = StampSync(1)
+    never.add(1000, 0, 'j')
+    assert never.add(1, 0, 'k') is None and never.late == 1
 
 
 @pytest.mark.parametrize('harness', [{'controller__preset': 'paper'}], indirect=True)

@@ -37,13 +37,16 @@ counted (``unmatched``). Until both a joint state and an odometry
 message have been received, the brake torques are zero (published, so a lockstep loop
 continues).
 
-A new run: an input (odometry, joint state or wrench) stamped more than
-``watchdog_timeout`` before the newest stamp seen (a plant started again, a bag played
-again, while this node kept running) makes the node start afresh: the buffered states and the
-pending wrench are dropped, the brake chain is reset (actuator, slip limiter, applied
-torques), the last good request is zero; logged and counted (``new_runs``). Without this the
-watchdog's zero answers would skip every state of the new run (they answer each stamp once,
-newest first) and the slip limiter would difference wheel speeds across the two runs.
+A new run: a state (odometry and joint state of one stamp) stamped more than
+``watchdog_timeout`` before the newest state message seen (a plant started again, a bag
+played again, while this node kept running) makes the node start afresh: the other buffered
+states and a pending wrench of the previous run are dropped, the brake chain is reset
+(actuator, slip limiter, applied torques), the last good request is zero; logged and counted
+(``new_runs``). Without this the watchdog's zero answers would skip every state of the new
+run (they answer each stamp once, newest first) and the slip limiter would difference wheel
+speeds across the two runs. A single message with an old stamp, or a wrench, starts
+nothing; a wrench stamped more than ``watchdog_timeout`` before the newest state waits for
+its own state (as a wrench whose state is not here yet), instead of taking the newest.
 
 Safety:
 
@@ -263,8 +266,9 @@ class AllocatorNode(Node):
         if not _finite(u, v, r):
             self._reject('odom', 'non-finite twist')
             return
-        ns = self._follow_time(stamp)
+        ns = wire.stamp_ns(stamp)
         self._odom.append((ns, u, v, r))
+        self._follow_time(ns)
         self._try_answer()
         self._answer_while_tripped()
 
@@ -298,28 +302,37 @@ class AllocatorNode(Node):
         if reason is not None:
             self._reject('joint_states', reason)
             return
-        self._joints.append((self._follow_time(stamp), steer, omegas))
+        ns = wire.stamp_ns(stamp)
+        self._joints.append((ns, steer, omegas))
+        self._follow_time(ns)
         self._try_answer()
         self._answer_while_tripped()
 
-    def _follow_time(self, stamp: Any) -> int:
-        """The stamp in ns, after starting afresh if it begins a new run (module docstring)."""
-        ns = wire.stamp_ns(stamp)
+    def _follow_time(self, ns: int) -> None:
+        """After a state message stamped ``ns`` was buffered: start afresh if it completes a
+        state (odometry and joint state of one stamp) of a new run (module docstring)."""
         newest = self._newest_ns
         if starts_new_run(newest, ns, self._watch.timeout_ns):
+            odom, joints = self._find(self._odom, ns), self._find(self._joints, ns)
+            if odom is None or joints is None:
+                return                      # half a state, or a stray message: not yet
             self.new_runs += 1
             self.get_logger().info(
-                f'input time went back from {newest * 1e-9:.3f} s to {ns * 1e-9:.3f} s: a new '
+                f'state time went back from {newest * 1e-9:.3f} s to {ns * 1e-9:.3f} s: a new '
                 'run; the states, the pending wrench and the brake chain start afresh')
             self._odom.clear()
             self._joints.clear()
-            self._pending = None
+            self._odom.append(odom)
+            self._joints.append(joints)
+            if self._pending is not None and abs(
+                    wire.stamp_ns(self._pending[0]) - ns) > self._watch.timeout_ns:
+                self._pending = None        # the previous run's (a wrench of this one stays)
             self._request = (0.0, 0.0)
             self._zero_answered_ns = -1
             self.chain.reset()
-            newest = None
-        self._newest_ns = ns if newest is None or ns > newest else newest
-        return ns
+        elif newest is not None and ns <= newest:
+            return
+        self._newest_ns = ns
 
     def _answer_while_tripped(self) -> None:
         """While the watchdog holds the brakes released, answer each new state with zero.
@@ -345,7 +358,6 @@ class AllocatorNode(Node):
             self._reject('wrench', f'malformed: {err}')
             return
         uv, ur = wrench[1], wrench[5]               # force.y, torque.z
-        self._follow_time(stamp)
         if frame != interface.BASE_FRAME:
             self._reject('wrench', f'frame {frame!r} is not '
                                    f"'{interface.BASE_FRAME}'; answering with the last good request")
@@ -384,7 +396,9 @@ class AllocatorNode(Node):
         joints = self._find(self._joints, ns)
         if odom is not None and joints is not None:
             self._answer(*self._pending, exact=True, odom=odom, joints=joints)
-        elif self._odom[-1][0] > ns and self._joints[-1][0] > ns:
+        elif self._odom[-1][0] > ns and self._joints[-1][0] > ns and \
+                self._newest_ns - ns <= self._watch.timeout_ns:
+            # its own state was lost (not a new run's wrench ahead of its state)
             self._answer(*self._pending, exact=False)
 
     @staticmethod

@@ -29,11 +29,13 @@ counted), and incomplete older sets are discarded when a newer set completes. dt
 difference of consecutive stamps; the first step, and the first after a gap longer than
 ``controller.state_timeout`` or a refused state, does not integrate (adaptation, integral).
 
-A new run: a state stamped more than ``controller.state_timeout`` before the last complete
-set (a plant started again, a bag played again, while this node kept running) makes the node
-start afresh: the synchroniser forgets its stamps, the controller returns to its initial
-state (:meth:`Controller.reset`: estimates cf0/cr0, integrators), it is logged and counted
-(``new_run``). Without this every state of the new run would be dropped as late.
+A new run: a complete state (all three messages) stamped more than
+``controller.state_timeout`` before the last complete set (a plant started again, a bag
+played again, while this node kept running) makes the node start afresh: the synchroniser
+forgets the other stamps, the controller returns to its initial state
+(:meth:`Controller.reset`: estimates cf0/cr0, integrators), it is logged and counted
+(``new_run``). Without this every state of the new run would be dropped as late. A single
+message with an old stamp is only held (and in the end discarded as incomplete).
 
 On the wire: the three inputs are subscribed raw and decoded by :mod:`vsc_plant.wire` (only
 the fields above); the outputs are published as bytes built from templates. Bytes that are
@@ -119,25 +121,34 @@ class StampSync:
     Stamps not newer than the last completed one are dropped (``late``); when a set
     completes, pending older sets are discarded (``incomplete``); at most ``max_pending``
     stamps are kept (the oldest goes, counted as ``incomplete``).
+
+    A new run: a stamp older than the last completed one by more than ``new_run_ns``
+    (:func:`~vsc_plant.ros_common.starts_new_run`; None: never) is not dropped but
+    collected, and the set it completes starts a new run: every other pending stamp is
+    forgotten and the set is returned (``new_runs`` counts them). A single stray message with
+    an old stamp thus never starts one: it needs the other ``n - 1`` of its stamp.
     """
 
-    def __init__(self, n: int = 3, max_pending: int = 16) -> None:
+    def __init__(self, n: int = 3, max_pending: int = 16, new_run_ns: int | None = None
+                 ) -> None:
         self.n = n
         self.max_pending = max_pending
+        self.new_run_ns = new_run_ns
         self._pending: dict[int, list[Any]] = {}
         self.last: int | None = None
         self.late = 0
         self.incomplete = 0
-
-    def clear(self) -> None:
-        """Forget every stamp (a new run of the source); the counts stay."""
-        self._pending.clear()
-        self.last = None
+        self.new_runs = 0
 
     def add(self, key: int, slot: int, msg: Any) -> list[Any] | None:
-        if self.last is not None and key <= self.last:
-            self.late += 1
-            return None
+        last = self.last
+        new_run = False
+        if last is not None and key <= last:
+            new_run = self.new_run_ns is not None and starts_new_run(last, key,
+                                                                     self.new_run_ns)
+            if not new_run:
+                self.late += 1
+                return None
         entry = self._pending.get(key)
         if entry is None:
             if len(self._pending) >= self.max_pending:
@@ -148,10 +159,15 @@ class StampSync:
         if any(m is None for m in entry):
             return None
         del self._pending[key]
-        older = [k for k in self._pending if k < key]
-        for k in older:
-            del self._pending[k]
-        self.incomplete += len(older)
+        if new_run:                     # the stamps of the previous run are of no use now
+            self.incomplete += len(self._pending)
+            self._pending.clear()
+            self.new_runs += 1
+        else:
+            older = [k for k in self._pending if k < key]
+            for k in older:
+                del self._pending[k]
+            self.incomplete += len(older)
         self.last = key
         return entry
 
@@ -179,13 +195,13 @@ class ControllerNode(Node):
         self._ratio = vehicle.steering_ratio
         self.controller: Controller | None = None
         self._watch = Watchdog(0)                   # states answered, on the node clock
+        self._sync = StampSync(3)                   # new_run_ns: controller.state_timeout
         self._watch_timer = None
         self._configure(values)()
         self._prev_ns: int | None = None
         self._last = ControllerOutput.zero()
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
                        'bad_output': 0, 'timeout': 0, 'new_run': 0}
-        self._sync = StampSync(3)
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs', lambda: dict(self.counts),
             faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout'))
@@ -234,6 +250,7 @@ class ControllerNode(Node):
                 self.controller.retune(new)
             self._mu = own['mu']
             self._watch.timeout_ns = int(round(own['state_timeout'] * 1e9))
+            self._sync.new_run_ns = self._watch.timeout_ns
             if self._watch_timer is not None:
                 self.destroy_timer(self._watch_timer)
             # on the node clock (sim time by default), like the allocator's watchdog
@@ -277,24 +294,26 @@ class ControllerNode(Node):
                                           throttle_duration_sec=5.0)
                 return
             key = wire.stamp_ns(msg[0])
-            if starts_new_run(self._sync.last, key, self._timeout_ns):
-                self._new_run(key)
-            complete = self._sync.add(key, slot, msg)
+            sync = self._sync
+            last, runs = sync.last, sync.new_runs
+            complete = sync.add(key, slot, msg)
             if complete is not None:
+                if sync.new_runs != runs:
+                    self._new_run(last, key)
                 self._step(key, *complete)
         return on_message
 
-    def _new_run(self, key: int) -> None:
-        """The states' time went back (a restarted plant, a bag played again): start afresh.
+    def _new_run(self, last: int, key: int) -> None:
+        """A complete state stamped well before the last one answered (a restarted plant, a
+        bag played again): the controller starts again from its initial state.
 
         Without this every state of the new run would be older than the last one answered
         and dropped as late, and a lockstep plant would wait out every step.
         """
-        self.counts['new_run'] += 1
+        self.counts['new_run'] = self._sync.new_runs
         self.get_logger().info(
-            f'state time went back from {self._sync.last * 1e-9:.3f} s to {key * 1e-9:.3f} s: '
+            f'state time went back from {last * 1e-9:.3f} s to {key * 1e-9:.3f} s: '
             'a new run; the controller starts again from its initial state')
-        self._sync.clear()
         self.controller.reset()
         self._prev_ns = None
         self._last = ControllerOutput.zero()
