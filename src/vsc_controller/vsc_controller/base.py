@@ -100,7 +100,10 @@ class Controller(ABC):
 
     @abstractmethod
     def reset(self) -> None:
-        """Return to the initial state (estimates, integrators, memories)."""
+        """Return to the initial state (estimates, integrators, memories).
+
+        The node calls it at a new run (a plant started again, a bag played again), so that
+        the run is answered as by a controller just built."""
 
     @property
     def retunable(self) -> bool:
