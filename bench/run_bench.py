@@ -171,6 +171,11 @@ def main() -> int:
         row('2. messaging ceiling, same topics, typed messages', 'info', typed, 'steps/s', None,
             'what the nodes avoid')
         row('2. lockstep loop, 1 kHz, 1 process, recording', '>= 2', rt, 'x RT', rt >= 2.0)
+        from vsc_bringup.affinity import allowed_cpus
+        pin = str(max(allowed_cpus()))
+        res_pin, _, _ = best_loop(tmp, 'loop_1khz_pinned', 10.0 * scale, '--cpu', pin)
+        row('2. the same, the loop pinned to one CPU (--cpu N)', 'info',
+            res_pin.real_time_factor, 'x RT', None, f'CPU {pin}, the bag writer off it')
         row('2. loop / messaging ceiling (same transport)', '>= 0.70', rt * 1000.0 / ceiling, '',
             rt * 1000.0 / ceiling >= 0.7)
         row('2. loop / typed messaging ceiling', 'info', rt * 1000.0 / typed, '', None)
@@ -221,6 +226,15 @@ def main() -> int:
             f'{rr.lost_periods} periods not integrated')
         row('4. realtime 1 kHz: loop latency p50', 'info', percentile(lat, 50), 'ms', None)
         row('4. realtime 1 kHz: loop latency p99', '< 1', p99, 'ms', p99 < 1.0)
+        # vsc_run pins a real-time run to one CPU (--cpu auto): the same unpinned
+        ru, _ = loop(tmp, 'realtime_unpinned', seconds, '--mode', 'realtime', '--cpu', 'none')
+        lat_u = [x * 1e3 for x in ru.latencies]
+        row('4. the same unpinned (--cpu none): states without answer in time', 'info',
+            ru.late_answers, 'steps', None)
+        row('4. unpinned: ticks dropped', 'info', ru.skipped_ticks, 'ticks', None,
+            f'{ru.lost_periods} periods not integrated')
+        row('4. unpinned: loop latency p99', 'info', percentile(lat_u, 99), 'ms', None,
+            f'p50 {percentile(lat_u, 50):.2f} ms')
         rp, _ = loop(tmp, 'realtime_proc', seconds, '--mode', 'realtime', '--processes')
         # the plant runs in its own process: its figures come from its last /diagnostics
         plant = plant_diagnostics(tmp / 'realtime_proc')

@@ -126,6 +126,8 @@ class Recorder(Node):
     :param writer: ``inline`` (the bag is written in this process) or ``process`` (written by
         a child process on another core: :class:`~vsc_bringup.bag.writer_process.BagWriterProcess`;
         what ``vsc_run`` uses).
+    :param writer_cpus: the CPUs of the ``process`` writer's child (None: this process's);
+        ``vsc_run`` keeps it off the CPU a pinned loop runs on (:mod:`vsc_bringup.affinity`).
     :param poll_period_s: period of the timer that calls :meth:`poll` [s, steady clock].
     """
 
@@ -135,8 +137,8 @@ class Recorder(Node):
                  qos: QoSProfile | Mapping[str, QoSProfile] | None = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, flush_period_s: float = 1.0,
                  on_flush: Callable[[int], None] | None = None, compression: str = 'none',
-                 writer: str = 'inline', poll_period_s: float = 0.01,
-                 **node_kwargs: Any) -> None:
+                 writer: str = 'inline', writer_cpus: set[int] | None = None,
+                 poll_period_s: float = 0.01, **node_kwargs: Any) -> None:
         super().__init__(node_name, context=context, **node_kwargs)
         self._topics = dict(DEFAULT_TOPICS if topics is None else topics)
         self._qos = {name: self._qos_for(qos, name) for name in self._topics}
@@ -145,11 +147,13 @@ class Recorder(Node):
         if writer not in WRITERS:
             super().destroy_node()
             raise ValueError(f"writer must be one of {', '.join(WRITERS)}, got {writer!r}")
+        placed = {'cpus': writer_cpus} if writer == 'process' and writer_cpus else {}
         try:
             self._writer = WRITERS[writer](Path(bag_dir), chunk_size=chunk_size,
                                            flush_period_s=flush_period_s, on_flush=on_flush,
                                            compression=compression,
-                                           custom_data={'vsc_version': self.version})
+                                           custom_data={'vsc_version': self.version},
+                                           **placed)
         except BaseException:
             super().destroy_node()
             raise

@@ -34,7 +34,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
-from vsc_bringup import domains
+from vsc_bringup import affinity, domains
 from vsc_bringup.dds import local_environment
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.sim import BACKENDS
@@ -187,8 +187,10 @@ def _progress(plant, start: float, duration: float) -> None:
 
 def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
                    progress_s: float = 5.0, domain_id: int | None = None,
-                   compression: str = 'none', bag_writer: str = 'process') -> RunResult:
-    """Build plant, controller, allocator and recorder in this process; spin to the end."""
+                   compression: str = 'none', bag_writer: str = 'process',
+                   writer_cpus: set[int] | None = None) -> RunResult:
+    """Build plant, controller, allocator and recorder in this process; spin to the end.
+    ``writer_cpus``: the CPUs of the bag writer child (None: this process's)."""
     from vsc_bringup.recorder import Recorder
 
     result = RunResult(bag=bag, ros_args=ros_args)
@@ -202,7 +204,8 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         plant = nodes[0]
         params = {n.get_name(): _node_parameters(n) for n in nodes}
         recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
-                            compression=compression, writer=bag_writer)
+                            compression=compression, writer=bag_writer,
+                            writer_cpus=writer_cpus)
         ex = make_executor(context, executor)
         for n in (*nodes, recorder):
             ex.add_node(n)
@@ -575,6 +578,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--bag-writer', choices=('process', 'inline'), default='process',
                     help='write the bag in a child process (default: another core does the '
                          'MCAP work) or in this one')
+    ap.add_argument('--cpu', type=affinity.parse, default=affinity.AUTO, metavar='auto|none|N',
+                    help='pin the one-process loop to a CPU, its bag writer to the others '
+                         '(auto, the default: the highest CPU for a real-time run, nothing '
+                         'in lockstep; none: never; N: CPU N)')
     return ap
 
 
@@ -596,15 +603,27 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     from vsc_bringup.bag.writer import check_bag_folder
     check_bag_folder(bag)             # refused before any node is built
     writer = args.bag_writer
+    realtime = node_parameter(ros_args, 'mode', 'lockstep') == 'realtime'
+    try:
+        cpu = affinity.choose(args.cpu, realtime=realtime, processes=args.processes)
+    except ValueError as err:
+        raise ParameterError(f'--cpu {args.cpu}: {err}') from None
     claim = _hold_domain(args.domain_id)
     try:
         if args.processes:
             return run_processes(ros_args, bag, progress_s=args.progress,
                                  domain_id=args.domain_id, compression=args.compression,
                                  executor=args.executor, bag_writer=writer)
-        return run_in_process(ros_args, bag, executor=args.executor, progress_s=args.progress,
-                              domain_id=args.domain_id, compression=args.compression,
-                              bag_writer=writer)
+        with affinity.pinned(cpu) as helper_cpus:
+            if helper_cpus is not None:
+                print(f'vsc_run: the loop runs on CPU {cpu}'
+                      + (f", its bag writer on {', '.join(map(str, sorted(helper_cpus)))}"
+                         if helper_cpus and writer == 'process' else '')
+                      + f' (--cpu {args.cpu}; none: not pinned)', file=sys.stderr)
+            return run_in_process(ros_args, bag, executor=args.executor,
+                                  progress_s=args.progress, domain_id=args.domain_id,
+                                  compression=args.compression, bag_writer=writer,
+                                  writer_cpus=helper_cpus or None)
     finally:
         if claim is not None:
             claim.release()

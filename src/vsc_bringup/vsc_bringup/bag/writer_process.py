@@ -28,6 +28,7 @@ its pipe and the standard streams, and it runs only this module and ``BagWriter`
 from __future__ import annotations
 
 import multiprocessing
+import os
 import pickle
 import struct
 from pathlib import Path
@@ -46,7 +47,6 @@ _ERRORS = {'BagFolderError': BagFolderError, 'BagWriteError': BagWriteError,
 def _close_inherited(keep: int) -> None:
     """Close the parent's descriptors (DDS sockets, shared memory, the bag of another
     writer) in a forked child: only 0, 1, 2 and ``keep`` stay."""
-    import os
     try:
         fds = [int(name) for name in os.listdir('/proc/self/fd')]
     except OSError:
@@ -59,10 +59,16 @@ def _close_inherited(keep: int) -> None:
                 pass
 
 
-def _child_main(conn: Any, path: str, kwargs: dict[str, Any]) -> None:
+def _child_main(conn: Any, path: str, kwargs: dict[str, Any],
+                cpus: set[int] | None = None) -> None:
     """The child: one BagWriter, fed by batches and commands until close or EOF."""
     import signal
     _close_inherited(conn.fileno())
+    if cpus:                                      # off a pinned loop's CPU (vsc_run --cpu)
+        try:
+            os.sched_setaffinity(0, cpus)
+        except (AttributeError, OSError):
+            pass                                  # where it cannot be placed, it runs anywhere
     # Ctrl-C reaches the whole process group: the child must outlive it and finish the
     # batches and the close its parent still sends. It ends on 'close' or on EOF.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -139,7 +145,9 @@ class BagWriterProcess:
 
     def __init__(self, path: Path | str, *, batch_bytes: int = 64 * 1024,
                  on_flush: Callable[[int], None] | None = None, start_timeout: float = 30.0,
-                 **kwargs: Any) -> None:
+                 cpus: set[int] | None = None, **kwargs: Any) -> None:
+        """``cpus``: the CPUs the child may run on (None: those of this process); the other
+        keyword arguments go to the child's :class:`~vsc_bringup.bag.writer.BagWriter`."""
         self.path = Path(path)
         self._on_flush = on_flush
         self._batch_bytes = batch_bytes
@@ -152,7 +160,8 @@ class BagWriterProcess:
         self._closed = False
         ctx = multiprocessing.get_context('fork')
         self._conn, child_conn = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_child_main, args=(child_conn, str(self.path), kwargs),
+        self._proc = ctx.Process(target=_child_main,
+                                 args=(child_conn, str(self.path), kwargs, cpus),
                                  name=f'bag writer {self.path.name}', daemon=False)
         self._proc.start()
         child_conn.close()
