@@ -141,3 +141,12 @@ def test_a_real_time_run_is_pinned_while_it_runs_and_not_after(tmp_path, domain_
     assert len(seen[0]) > 3                     # DDS's threads too, not the caller alone
     assert affinity.allowed_cpus() == before
     assert all(cpus == before for cpus in _affinities().values())
+
+
+def test_vsc_run_says_what_a_cpu_flag_must_be(capsys):
+    pytest.importorskip('rclpy')
+    from vsc_bringup.run import build_parser
+    with pytest.raises(SystemExit) as end:
+        build_parser().parse_args(['--cpu', 'fast'])
+    assert end.value.code == 2
+    assert "'fast' is not auto, none or a CPU number" in capsys.readouterr().err

@@ -135,6 +135,21 @@ def harness(ros_context):
         h.close()
 
 
+def answered_first_state(h: Harness, t: float, ur: float = -1500.0) -> None:
+    """The clock at ``t``, a state and a wrench stamped ``t``, and their answer."""
+    h.set_clock(t)
+    h.send_state(t)
+    assert h.spin_until(lambda: h.alloc.has_state)
+    h.send_wrench(t, ur)
+    h.answer(t)
+
+
+def trip_watchdog(h: Harness, t: float) -> None:
+    """The clock at ``t``, past the watchdog timeout: it trips (no wrench came)."""
+    h.set_clock(t)
+    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+
+
 def fr_torque(ur: float) -> float:
     """Oversteer in a left turn: FR alone, T = |Ur| r_e / (t_f/2 cos d + a sin d)."""
     lever = SEDAN.track_front / 2 * math.cos(STEER) + SEDAN.a * math.sin(STEER)
@@ -344,13 +359,8 @@ def test_tripped_watchdog_answers_each_state_with_zero(harness) -> None:
     """A dead controller: once tripped, every new state is answered at its own stamp with
     zero torque (a lockstep plant keeps stepping); the first wrench ends it."""
     h = harness
-    h.set_clock(4.0)
-    h.send_state(4.0)
-    assert h.spin_until(lambda: h.alloc.has_state)
-    h.send_wrench(4.0, -1500.0)
-    h.answer(4.0)
-    h.set_clock(4.2)
-    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+    answered_first_state(h, 4.0)
+    trip_watchdog(h, 4.2)
     for t in (4.201, 4.202):
         h.send_state(t)
         torque, _ = h.answer(t)
@@ -370,13 +380,8 @@ def test_a_new_run_starts_the_allocator_afresh(harness) -> None:
     in the first run (each stamp is answered once, so without the new-run rule it would
     skip them all and a lockstep plant would wait out every step)."""
     h = harness
-    h.set_clock(4.0)
-    h.send_state(4.0)
-    assert h.spin_until(lambda: h.alloc.has_state)
-    h.send_wrench(4.0, -1500.0)
-    h.answer(4.0)
-    h.set_clock(4.2)
-    assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+    answered_first_state(h, 4.0)
+    trip_watchdog(h, 4.2)
     h.send_state(4.201)
     h.answer(4.201)
     h.set_clock(0.5)                               # the new run's clock
@@ -393,11 +398,7 @@ def test_a_new_run_needs_a_whole_state_and_its_wrench_waits_for_it(harness) -> N
     newest one), and the state starts the run: the answer is the closed form of a fresh
     allocator, with its own stamp's state."""
     h = harness
-    h.set_clock(4.0)
-    h.send_state(4.0)
-    assert h.spin_until(lambda: h.alloc.has_state)
-    h.send_wrench(4.0, -1500.0)
-    h.answer(4.0)
+    answered_first_state(h, 4.0)
     od = Odometry()
     od.header.stamp = stamp(0.2)
     od.twist.twist.linear.x = U

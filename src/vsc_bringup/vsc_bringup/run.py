@@ -547,6 +547,14 @@ def _control_period(ros_args: Sequence[str]) -> float:
     return float(node_parameter(ros_args, 'control_period', 0.001))
 
 
+def _cpu_flag(text: str) -> str | int:
+    try:
+        return affinity.parse(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not auto, none or a CPU number") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog='vsc_run', description=__doc__.split('\n\n')[0],
@@ -578,7 +586,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--bag-writer', choices=('process', 'inline'), default='process',
                     help='write the bag in a child process (default: another core does the '
                          'MCAP work) or in this one')
-    ap.add_argument('--cpu', type=affinity.parse, default=affinity.AUTO, metavar='auto|none|N',
+    ap.add_argument('--cpu', type=_cpu_flag, default=affinity.AUTO, metavar='auto|none|N',
                     help='pin the one-process loop to a CPU, its bag writer to the others '
                          '(auto, the default: the highest CPU for a real-time run, nothing '
                          'in lockstep; none: never; N: CPU N)')
