@@ -86,6 +86,35 @@ def test_pinned_moves_every_thread_and_restores_them():
             late.join()
 
 
+@linux
+@two_cpus
+def test_a_refused_pinning_runs_unpinned_and_changes_nothing(monkeypatch, capsys):
+    """The system refuses the second thread: the first one gets its CPUs back, the run is
+    told nothing is pinned (None), and it says so."""
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        before = _affinities()
+        real, calls = os.sched_setaffinity, []
+
+        def refusing(tid, cpus):
+            calls.append(tid)
+            if len(calls) == 2:
+                raise OSError(22, 'Invalid argument')
+            return real(tid, cpus)
+        monkeypatch.setattr(os, 'sched_setaffinity', refusing)
+        with affinity.pinned(max(affinity.allowed_cpus())) as others:
+            assert others is None
+            monkeypatch.setattr(os, 'sched_setaffinity', real)
+            assert _affinities() == before
+        assert 'running unpinned' in capsys.readouterr().err
+        assert _affinities() == before
+    finally:
+        stop.set()
+        other.join()
+
+
 def test_pinned_none_changes_nothing():
     before = affinity.allowed_cpus()
     with affinity.pinned(None) as others:
@@ -123,22 +152,30 @@ def test_vsc_run_refuses_a_cpu_it_cannot_use_before_the_run(tmp_path, flags, mes
 def test_a_real_time_run_is_pinned_while_it_runs_and_not_after(tmp_path, domain_id,
                                                               monkeypatch):
     """``--cpu auto`` in real time: while the run spins, every thread of the process is on the
-    highest CPU; after it, on the CPUs they had."""
+    highest CPU and the bag writer child on the others; after it, on the CPUs they had."""
     pytest.importorskip('rclpy')
     from vsc_bringup import run
+    from vsc_bringup.bag.writer_process import BagWriterProcess
     before = affinity.allowed_cpus()
-    seen = []
-    spin = run.spin_until_done
+    seen, writers, children = [], [], []
+    spin, init = run.spin_until_done, BagWriterProcess.__init__
 
     def spying(*args, **kwargs):
         seen.append(_affinities())
+        children.extend(set(os.sched_getaffinity(w._proc.pid)) for w in writers)
         return spin(*args, **kwargs)
+
+    def recording(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        writers.append(self)
     monkeypatch.setattr(run, 'spin_until_done', spying)
+    monkeypatch.setattr(BagWriterProcess, '__init__', recording)
     result = run.run_scenario(['--duration', '0.3', '--mode', 'realtime', '--progress', '0',
                                '--bag', str(tmp_path / 'b'), '--domain-id', str(domain_id)])
     assert result.ok, result.summary()
     assert seen and all(cpus == {max(before)} for cpus in seen[0].values()), seen
     assert len(seen[0]) > 3                     # DDS's threads too, not the caller alone
+    assert children == [before - {max(before)}]  # the bag writer child off the loop's CPU
     assert affinity.allowed_cpus() == before
     assert all(cpus == before for cpus in _affinities().values())
 

@@ -393,21 +393,28 @@ def test_a_new_run_starts_the_allocator_afresh(harness) -> None:
 
 
 def test_a_new_run_needs_a_whole_state_and_its_wrench_waits_for_it(harness) -> None:
-    """A stray odometry message with an old stamp starts nothing. A new run's wrench that
-    comes before its state waits for that state (it is not answered with the previous run's
-    newest one), and the state starts the run: the answer is the closed form of a fresh
-    allocator, with its own stamp's state."""
+    """Stray odometry messages, one stamped 3.8 s before the states and one 5 s after, start
+    nothing and move no time. A wrench stamped long before the newest state whose own state
+    never comes is answered with zero torque, as by an allocator with no state yet, not from
+    the newest state. A new run's wrench that comes before its state waits for that state,
+    and the state starts the run: the answer is the closed form of a fresh allocator, with
+    its own stamp's state."""
     h = harness
     answered_first_state(h, 4.0)
-    od = Odometry()
-    od.header.stamp = stamp(0.2)
-    od.twist.twist.linear.x = U
-    h.odom.publish(od)                             # half a state, 3.8 s old
+    for t in (0.2, 9.0):                           # half states, one old and one new
+        od = Odometry()
+        od.header.stamp = stamp(t)
+        od.twist.twist.linear.x = U
+        h.odom.publish(od)
     h.spin_for(0.2)
-    assert h.alloc.new_runs == 0
     h.send_state(4.001)                            # the first run goes on
     h.send_wrench(4.001, -1500.0)
-    h.answer(4.001)
+    torque, _ = h.answer(4.001)
+    assert max(torque.effort) > 0.0
+    assert h.alloc.new_runs == 0
+    h.send_wrench(0.3, -1500.0)                    # no state of its stamp will come
+    torque, _ = h.answer(0.3)
+    assert list(torque.effort) == [0.0] * 4
     h.set_clock(0.5)
     h.send_wrench(0.5, -1500.0)                    # the new run's wrench, then its state
     h.send_state(0.5)

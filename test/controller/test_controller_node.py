@@ -242,6 +242,23 @@ def test_a_state_from_a_new_run_starts_the_controller_afresh(harness):
     assert harness.ctl.counts['new_run'] == 1 and harness.ctl.counts['gap'] == 0
 
 
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_a_new_runs_first_state_is_answered_before_its_clock_goes_back(harness):
+    """On sim time, the new run's first state can come before the new run's /clock: it is
+    answered, not refused as 9 s stale; the next one, with the clock back, as usual."""
+    _clock(harness, 10.001)
+    harness.send(10.0)
+    harness.send(10.001)
+    assert harness.wait_outputs(2)
+    harness.send(1.0)                              # the clock still says 10.001 s
+    assert harness.wait_outputs(3)
+    _clock(harness, 1.001)
+    harness.send(1.001)
+    assert harness.wait_outputs(4)
+    assert all(harness.got['wrench'][k].wrench.torque.z != 0.0 for k in range(4))
+    assert harness.ctl.counts['stale'] == 0 and harness.ctl.counts['new_run'] == 1
+
+
 def test_stamp_sync_starts_a_new_run_only_with_a_complete_old_set():
     s = StampSync(2, new_run_ns=50)
     s.add(1000, 0, 'a')

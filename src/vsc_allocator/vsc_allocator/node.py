@@ -44,9 +44,11 @@ states and a pending wrench of the previous run are dropped, the brake chain is 
 (actuator, slip limiter, applied torques), the last good request is zero; logged and counted
 (``new_runs``). Without this the watchdog's zero answers would skip every state of the new
 run (they answer each stamp once, newest first) and the slip limiter would difference wheel
-speeds across the two runs. A single message with an old stamp, or a wrench, starts
-nothing; a wrench stamped more than ``watchdog_timeout`` before the newest state waits for
-its own state (as a wrench whose state is not here yet), instead of taking the newest.
+speeds across the two runs. A single message with any stamp, or a wrench, starts nothing
+and moves no time. A wrench stamped more than ``watchdog_timeout`` before the newest state
+waits for its own state (as a wrench whose state is not here yet); if its state does
+not come within ``PENDING_WAIT``, it is answered with zero torque, as by an allocator that
+has no state yet, not with the other run's state.
 
 Safety:
 
@@ -185,7 +187,7 @@ class AllocatorNode(Node):
         self._request = (0.0, 0.0)  # last good (Ur, Uv)
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
         self._zero_answered_ns = -1     # the last state answered with zero while tripped
-        self._newest_ns: int | None = None   # the newest stamp of any input (new runs)
+        self._newest_ns: int | None = None   # the newest whole state's stamp (new runs)
         self.new_runs = 0
 
         self._pub_torque = self.create_publisher(JointState, interface.BRAKE_TORQUE, STREAM_QOS)
@@ -309,17 +311,20 @@ class AllocatorNode(Node):
         self._answer_while_tripped()
 
     def _follow_time(self, ns: int) -> None:
-        """After a state message stamped ``ns`` was buffered: start afresh if it completes a
-        state (odometry and joint state of one stamp) of a new run (module docstring)."""
+        """After a state message stamped ``ns`` was buffered: if it completes a state (the
+        newest odometry and the newest joint state both of stamp ``ns``), follow the states'
+        time, and start afresh if that state begins a new run (module docstring). Half a
+        state, or a stray message with any stamp, moves nothing."""
+        if not self._odom or not self._joints or self._odom[-1][0] != ns \
+                or self._joints[-1][0] != ns:
+            return
         newest = self._newest_ns
         if starts_new_run(newest, ns, self._watch.timeout_ns):
-            odom, joints = self._find(self._odom, ns), self._find(self._joints, ns)
-            if odom is None or joints is None:
-                return                      # half a state, or a stray message: not yet
             self.new_runs += 1
             self.get_logger().info(
                 f'state time went back from {newest * 1e-9:.3f} s to {ns * 1e-9:.3f} s: a new '
                 'run; the states, the pending wrench and the brake chain start afresh')
+            odom, joints = self._odom[-1], self._joints[-1]
             self._odom.clear()
             self._joints.clear()
             self._odom.append(odom)
@@ -333,6 +338,11 @@ class AllocatorNode(Node):
         elif newest is not None and ns <= newest:
             return
         self._newest_ns = ns
+
+    def _is_old(self, ns: int) -> bool:
+        """Whether a wrench stamped ``ns`` is more than ``watchdog_timeout`` older than the
+        newest state: of a new run whose state has not come, not of the buffered states'."""
+        return starts_new_run(self._newest_ns, ns, self._watch.timeout_ns)
 
     def _answer_while_tripped(self) -> None:
         """While the watchdog holds the brakes released, answer each new state with zero.
@@ -396,8 +406,7 @@ class AllocatorNode(Node):
         joints = self._find(self._joints, ns)
         if odom is not None and joints is not None:
             self._answer(*self._pending, exact=True, odom=odom, joints=joints)
-        elif self._odom[-1][0] > ns and self._joints[-1][0] > ns and \
-                self._newest_ns - ns <= self._watch.timeout_ns:
+        elif self._odom[-1][0] > ns and self._joints[-1][0] > ns and not self._is_old(ns):
             # its own state was lost (not a new run's wrench ahead of its state)
             self._answer(*self._pending, exact=False)
 
@@ -413,7 +422,8 @@ class AllocatorNode(Node):
         """Allocate and publish for the wrench stamped ``stamp``."""
         self._pending = None
         if not exact:
-            if not self._odom or not self._joints:
+            if not self._odom or not self._joints or self._is_old(wire.stamp_ns(stamp)):
+                # no state yet, or only the previous run's: as a fresh allocator does
                 self.get_logger().warning('no odometry or joint state yet: zero brake torque',
                                           throttle_duration_sec=5.0)
                 self.chain.reset()

@@ -5,8 +5,10 @@ loop is a chain of threads handing work to each other: rcl's timer, Fast DDS's t
 executor's. With every thread of the process on one CPU, those hand-overs are switches on
 that CPU; spread over two, each may wake a thread on the other CPU, and waking an idle
 virtual CPU goes through the hypervisor (an explanation that fits the numbers, not one
-measured). Pinned, a real-time run at 1 kHz dropped a fifth as many ticks or fewer than
-unpinned, and a lockstep run was faster (README "Performance" has the runs).
+measured). Pinned, real-time runs at 1 kHz dropped a fifth as many ticks or fewer than
+unpinned in five of six standalone pairs of 10 s runs, and about a third as many in a 60 s
+``make bench`` run (with as many late answers there); lockstep runs were faster in three
+standalone pairs and not in the bench run (README "Performance" has the numbers).
 
 ``vsc_run --cpu`` chooses (:func:`choose`): ``auto`` pins a real-time run in one process
 (the case where latency is the point and one run has the machine) and nothing else, since
@@ -55,12 +57,12 @@ def choose(spec: str | int, *, realtime: bool, processes: bool,
     a process of its own, which this does not place).
     """
     allowed = allowed_cpus() if allowed is None else allowed
+    if spec not in (AUTO, NONE) and processes:
+        raise ValueError('--cpu N applies to the one-process loop, not to --processes')
     if spec == NONE or not hasattr(os, 'sched_setaffinity'):
         return None
     if spec == AUTO:
         return max(allowed) if realtime and not processes and len(allowed) >= 2 else None
-    if processes:
-        raise ValueError('--cpu N applies to the one-process loop, not to --processes')
     if spec not in allowed:
         raise ValueError(f'CPU {spec} is not one this process may use '
                          f'({", ".join(map(str, sorted(allowed)))})')
@@ -85,16 +87,22 @@ def pinned(cpu: int | None) -> Iterator[set[int] | None]:
         return
     before_all = allowed_cpus()
     saved: dict[int, set[int]] = {}
+    refused = None
     try:
         for tid in _threads():
             try:
                 saved[tid] = set(os.sched_getaffinity(tid))
                 os.sched_setaffinity(tid, {cpu})
             except ProcessLookupError:              # the thread ended meanwhile
-                continue
+                saved.pop(tid, None)
     except OSError as err:
-        _restore(saved, before_all)
-        print(f'vsc_run: could not pin the loop to CPU {cpu} ({err}); running unpinned',
+        refused = err
+    except BaseException:
+        _restore(saved)
+        raise
+    if refused is not None:
+        _restore(saved)
+        print(f'vsc_run: could not pin the loop to CPU {cpu} ({refused}); running unpinned',
               file=sys.stderr)
         yield None
         return
@@ -104,7 +112,11 @@ def pinned(cpu: int | None) -> Iterator[set[int] | None]:
         _restore(saved, before_all)
 
 
-def _restore(saved: dict[int, set[int]], default: set[int]) -> None:
+def _restore(saved: dict[int, set[int]], others: set[int] | None = None) -> None:
+    """Give each thread in ``saved`` its affinity back, and (``others`` given) every other
+    thread of this process ``others``."""
     for tid in _threads():
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(tid, saved.get(tid, default))
+        cpus = saved.get(tid, others)
+        if cpus is not None:
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(tid, cpus)

@@ -138,8 +138,9 @@ def _worker(batch_file: str) -> int:
     for item in batch['jobs']:
         start = time.monotonic()
         try:
-            result = run_scenario([*item['argv'], '--bag', item['bag'], '--progress', '0',
-                                   '--domain-id', str(batch['domain'])])
+            # workers run side by side: never pinned to one CPU unless a job says so
+            result = run_scenario(['--cpu', 'none', *item['argv'], '--bag', item['bag'],
+                                   '--progress', '0', '--domain-id', str(batch['domain'])])
             ok, summary = result.ok, result.summary().splitlines()[0]
         except Exception as err:  # noqa: BLE001 - report, go on with the next job
             ok, summary = False, f'{type(err).__name__}: {err}'

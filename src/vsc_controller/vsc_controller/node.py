@@ -35,7 +35,9 @@ played again, while this node kept running) makes the node start afresh: the syn
 forgets the other stamps, the controller returns to its initial state
 (:meth:`Controller.reset`: estimates cf0/cr0, integrators), it is logged and counted
 (``new_run``). Without this every state of the new run would be dropped as late. A single
-message with an old stamp is only held (and in the end discarded as incomplete).
+message with an old stamp is only held (and in the end discarded as incomplete). The state
+that starts a new run is not judged stale against the clock, which may still be the
+previous run's (its ``/clock`` can arrive after the state, from another process).
 
 On the wire: the three inputs are subscribed raw and decoded by :mod:`vsc_plant.wire` (only
 the fields above); the outputs are published as bytes built from templates. Bytes that are
@@ -298,9 +300,10 @@ class ControllerNode(Node):
             last, runs = sync.last, sync.new_runs
             complete = sync.add(key, slot, msg)
             if complete is not None:
-                if sync.new_runs != runs:
+                new_run = sync.new_runs != runs
+                if new_run:
                     self._new_run(last, key)
-                self._step(key, *complete)
+                self._step(key, *complete, new_run=new_run)
         return on_message
 
     def _new_run(self, last: int, key: int) -> None:
@@ -332,7 +335,10 @@ class ControllerNode(Node):
                               ax + v * r, ay - u * r, self._mu)
         return inp if inp.is_finite() else None
 
-    def _step(self, key: int, odom: tuple, imu: tuple, js: tuple) -> None:
+    def _step(self, key: int, odom: tuple, imu: tuple, js: tuple, new_run: bool = False
+              ) -> None:
+        """Answer one complete state. The first state of a new run is not judged stale: the
+        clock may still be the previous run's (its ``/clock`` can come after the state)."""
         stamp = odom[0]
         self.counts['steps'] += 1
         if self._watch.feed(key):
@@ -353,7 +359,7 @@ class ControllerNode(Node):
                                       throttle_duration_sec=5.0)
             return self._refuse(stamp)
         now = self.get_clock().now().nanoseconds
-        if now > 0 and now - key > self._timeout_ns:
+        if now > 0 and now - key > self._timeout_ns and not new_run:
             self.counts['stale'] += 1
             self.get_logger().warning(f'refused a stale state: stamp {key * 1e-9:.3f} s is '
                                       f'{(now - key) * 1e-9:.3f} s old: zero output',
