@@ -424,8 +424,8 @@ class AllocatorNode(Node):
         if not exact:
             if not self._odom or not self._joints or self._is_old(wire.stamp_ns(stamp)):
                 # no state yet, or only the previous run's: as a fresh allocator does
-                self.get_logger().warning('no odometry or joint state yet: zero brake torque',
-                                          throttle_duration_sec=5.0)
+                self.get_logger().warning('no odometry or joint state of this wrench\'s run '
+                                          'yet: zero brake torque', throttle_duration_sec=5.0)
                 self.chain.reset()
                 self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, ur, uv)
                 return

@@ -624,10 +624,10 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
                                  executor=args.executor, bag_writer=writer)
         with affinity.pinned(cpu) as helper_cpus:
             if helper_cpus is not None:
-                print(f'vsc_run: the loop runs on CPU {cpu}'
-                      + (f", its bag writer on {', '.join(map(str, sorted(helper_cpus)))}"
-                         if helper_cpus and writer == 'process' else '')
-                      + f' (--cpu {args.cpu}; none: not pinned)', file=sys.stderr)
+                where = (', '.join(map(str, sorted(helper_cpus))) if writer == 'process'
+                         else '') or 'the same CPU'
+                print(f'vsc_run: the loop runs on CPU {cpu}, its bag writer on {where} '
+                      f'(--cpu {args.cpu}; none: not pinned)', file=sys.stderr)
             return run_in_process(ros_args, bag, executor=args.executor,
                                   progress_s=args.progress, domain_id=args.domain_id,
                                   compression=args.compression, bag_writer=writer,
