@@ -34,6 +34,14 @@ def test_a_cpu_number_is_refused_where_it_cannot_apply(cpu, processes, why):
         affinity.choose(cpu, realtime=True, processes=processes, allowed={0, 1})
 
 
+def test_where_threads_cannot_be_pinned_auto_pins_nothing_and_a_number_is_refused(monkeypatch):
+    monkeypatch.delattr(os, 'sched_setaffinity', raising=False)
+    assert affinity.choose('auto', realtime=True, processes=False, allowed={0, 1}) is None
+    assert affinity.choose('none', realtime=True, processes=False, allowed={0, 1}) is None
+    with pytest.raises(ValueError, match='cannot pin threads'):
+        affinity.choose(1, realtime=True, processes=False, allowed={0, 1})
+
+
 @pytest.mark.parametrize('text, value', [('auto', 'auto'), ('none', 'none'), ('3', 3)])
 def test_parse(text, value):
     assert affinity.parse(text) == value

@@ -277,16 +277,89 @@ def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig, gro
     assert len(read_with_mcap(bag)[itf.ODOM]) == counts[itf.ODOM]
 
 
-def test_node_parameter_resolution(tmp_path):
-    """What vsc_run reads of the nodes' parameters: -p wins over a parameter file."""
+def _files(tmp_path, **texts):
+    paths = {}
+    for key, text in texts.items():
+        paths[key] = tmp_path / f'{key}.yaml'
+        paths[key].write_text(text)
+    return {key: str(path) for key, path in paths.items()}
+
+
+def _resolution_cases(tmp_path) -> list[list[str]]:
+    f = _files(tmp_path,
+               all='/**:\n  ros__parameters:\n    mode: all\n    control_period: 0.002\n',
+               node='plant:\n  ros__parameters:\n    mode: node\n',
+               slash='/plant:\n  ros__parameters:\n    mode: slash\n',
+               star='/*:\n  ros__parameters:\n    mode: star\n',
+               other='controller:\n  ros__parameters:\n    mode: other\n',
+               both='plant:\n  ros__parameters:\n    mode: node\n'
+                    '/**:\n  ros__parameters:\n    mode: all\n',
+               nested='/**:\n  ros__parameters:\n    speed:\n      mode: nested\n',
+               ns='/ns:\n  plant:\n    ros__parameters:\n      mode: ns\n')
+    return [
+        ['--params-file', f['all']],
+        ['--params-file', f['all'], '-p', 'mode:=flag'],
+        ['-p', 'mode:=flag', '--params-file', f['all']],       # the file's /** comes later
+        ['--params-file', f['all'], '--params-file', f['node']],
+        ['--params-file', f['node'], '--params-file', f['all']],   # /plant's table still wins
+        ['--params-file', f['node'], '-p', 'mode:=flag'],
+        ['--params-file', f['both']],                          # file order: /** last
+        ['--params-file', f['slash'], '--params-file', f['star']],
+        ['--params-file', f['other']],
+        ['--params-file', f['nested']],
+        ['--params-file', f['ns']],
+        ['-p', 'plant:mode:=named', '-p', 'mode:=flag'],
+        ['-p', 'controller:mode:=named'],
+        ['-p', 'mode:=0.5'],
+    ]
+
+
+def test_node_parameter_resolution_is_rcls(tmp_path, domain_id):
+    """What vsc_run reads of the plant's parameters (the mode, for --cpu auto; the control
+    period) is what rcl gives a node named plant for the same arguments."""
+    import rclpy
     from vsc_bringup.run import node_parameter
-    scenario = tmp_path / 's.yaml'
-    scenario.write_text('/**:\n  ros__parameters:\n    mode: realtime\n    control_period: 0.002\n')
-    args = ['--ros-args', '--params-file', str(scenario)]
-    assert node_parameter(args, 'control_period', 0.001) == 0.002
-    assert node_parameter(args + ['-p', 'control_period:=0.01'], 'control_period', 0.001) == 0.01
-    assert node_parameter(args, 'dt', 0.001) == 0.001
-    assert node_parameter(args + ['-p', 'mode:=lockstep'], 'mode', 'x') == 'lockstep'
+    for args in _resolution_cases(tmp_path):
+        ctx = rclpy.context.Context()
+        rclpy.init(args=['vsc_run', '--ros-args', *args], context=ctx, domain_id=domain_id)
+        try:
+            node = rclpy.create_node('plant', context=ctx,
+                                     automatically_declare_parameters_from_overrides=True)
+            for name in ('mode', 'control_period', 'speed.mode'):
+                real = (node.get_parameter(name).value if node.has_parameter(name)
+                        else 'unset')
+                assert node_parameter(['--ros-args', *args], name, 'unset') == real, \
+                    (args, name)
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+
+
+def test_node_parameter_resolution_cases(tmp_path):
+    """The cases above, spelled out (rcl's rule, node_parameter's docstring): the last write
+    to a pattern's table wins in it, -p included; of the tables that match the node, the one
+    whose pattern appeared last wins, a /plant section against /** too."""
+    from vsc_bringup.run import node_parameter
+    expected = ['all', 'flag', 'all', 'node', 'all', 'flag', 'all', 'star', 'unset',
+                'unset', 'unset', 'flag', 'unset', 0.5]
+    got = [node_parameter(['--ros-args', *args], 'mode', 'unset')
+           for args in _resolution_cases(tmp_path)]
+    assert got == expected
+    args = ['--ros-args', '--params-file', str(tmp_path / 'ns.yaml')]
+    assert node_parameter(args, 'mode', 'unset', node='/ns/plant') == 'ns'
+
+
+def test_cpu_auto_pins_a_run_made_real_time_in_the_plants_section(tmp_path):
+    """--cpu auto reads the mode where the plant would: a user's file with a plant section
+    after the scenario's /** file (vsc_run's order) makes the run real time."""
+    from vsc_bringup import affinity
+    from vsc_bringup.run import node_parameter, ros_arguments, scenario_path
+    f = _files(tmp_path, rt='plant:\n  ros__parameters:\n    mode: realtime\n')
+    args = ros_arguments(scenario_path('paper_step'), [], ['--params-file', f['rt']])
+    realtime = node_parameter(args, 'mode', 'lockstep') == 'realtime'
+    assert realtime
+    assert affinity.choose('auto', realtime=realtime, processes=False,
+                           allowed={0, 1}) == 1
 
 
 @pytest.mark.parametrize('name', ['plant', 'controller', 'allocator'])

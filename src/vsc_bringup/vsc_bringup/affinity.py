@@ -16,8 +16,8 @@ lockstep runs are often many at once (``vsc_evaluate``'s workers, a Monte Carlo 
 two of them pinned to one CPU would share it; ``none`` never pins; a CPU number pins any
 one-process run to that CPU. :func:`pinned` applies it to every thread of this process for
 the run and restores the previous affinities after, so a caller that runs many scenarios in
-one process is not left pinned. Linux only (``os.sched_setaffinity``); elsewhere nothing is
-pinned.
+one process is not left pinned. Linux only (``os.sched_setaffinity``); elsewhere ``auto``
+pins nothing and a CPU number is refused.
 """
 from __future__ import annotations
 
@@ -54,13 +54,18 @@ def choose(spec: str | int, *, realtime: bool, processes: bool,
     CPUs are allowed (one is left for the bag writer and the rest of the machine; CPU 0 is
     often the one that serves most interrupts); None otherwise. A number: that CPU, for a
     one-process run; ValueError if it is not allowed, or with ``processes`` (each node is then
-    a process of its own, which this does not place).
+    a process of its own, which this does not place), or where the platform cannot pin
+    (``auto`` pins nothing there).
     """
     allowed = allowed_cpus() if allowed is None else allowed
     if spec not in (AUTO, NONE) and processes:
         raise ValueError('--cpu N applies to the one-process loop, not to --processes')
-    if spec == NONE or not hasattr(os, 'sched_setaffinity'):
+    if spec == NONE:
         return None
+    if not hasattr(os, 'sched_setaffinity'):
+        if spec == AUTO:
+            return None
+        raise ValueError('this platform cannot pin threads (no os.sched_setaffinity)')
     if spec == AUTO:
         return max(allowed) if realtime and not processes and len(allowed) >= 2 else None
     if spec not in allowed:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -28,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -521,25 +522,73 @@ def fetch_parameters(node: rclpy.node.Node, executor, target: str,
     return {n: parameter_value_to_python(v) for n, v in zip(names, got.values)}
 
 
-def node_parameter(ros_args: Sequence[str], name: str, default: Any) -> Any:
-    """The value the nodes get for a top-level parameter ``name``: the last ``-p name:=v``
-    of ``ros_args``, else the last ``--params-file`` that sets it for ``/**``, else
-    ``default``. (What rcl would resolve for these arguments, for the cases vsc_run makes.)"""
+def node_parameter(ros_args: Sequence[str], name: str, default: Any, node: str = '/plant'
+                   ) -> Any:
+    """The value node ``node`` (its full name) gets for parameter ``name`` (dotted if nested)
+    from the ``-p`` and ``--params-file`` arguments of ``ros_args``; ``default`` if none sets it.
+
+    This follows rcl's resolution, as rclpy 7.1.6 applies it (held to a real node's by
+    ``test_node_parameter_resolution_is_rcls``): rcl keeps one table of values per node-name
+    pattern (``/**``, ``/plant``, ...) in the order the patterns first appear, a later ``-p``
+    or file entry overwriting the value in its pattern's table; a node takes the value of
+    the last table that matches it and has the parameter. So a file's ``plant:`` section
+    after the scenario's ``/**`` file sets the plant's mode, and ``-p mode:=x`` (pattern
+    ``/**``) then does not change it, whatever the order. Remappings of node names and
+    namespaces (``-r __ns:=``) are not followed.
+    """
     import yaml
-    value, from_flag = default, False
-    for i, a in enumerate(ros_args[:-1]):
-        nxt = ros_args[i + 1]
-        if a == '-p' and nxt.startswith(f'{name}:='):
-            value, from_flag = yaml.safe_load(nxt.split(':=', 1)[1]), True
-        elif a == '--params-file' and not from_flag:
+    tables: dict[str, dict[str, Any]] = {}
+    args = list(ros_args)
+    for flag, value in zip(args, args[1:]):
+        if flag in ('-p', '--param') and ':=' in value:
+            key, text = value.split(':=', 1)
+            pattern, _, param = key.rpartition(':')
+            tables.setdefault(_node_pattern(pattern or '/**'), {})[param] = yaml.safe_load(text)
+        elif flag == '--params-file':
             try:
-                data = yaml.safe_load(Path(nxt).read_text()) or {}
+                data = yaml.safe_load(Path(value).read_text())
             except (OSError, yaml.YAMLError):
-                continue
-            params = (data.get('/**') or {}).get('ros__parameters') or {}
-            if name in params:
-                value = params[name]
-    return value
+                continue                    # rcl refuses it when the nodes start
+            for pattern, params in _file_tables(data):
+                tables.setdefault(pattern, {}).update(params)
+    for pattern, params in tables.items():
+        if name in params and _matches(pattern, node):
+            default = params[name]
+    return default
+
+
+def _node_pattern(text: str) -> str:
+    return text if text.startswith('/') else '/' + text
+
+
+def _file_tables(data: Any, prefix: str = '') -> Iterator[tuple[str, dict[str, Any]]]:
+    """(node-name pattern, flat parameters) of a parameter file's mapping, in file order;
+    namespaces nest (``/ns: {plant: {ros__parameters: ...}}`` is ``/ns/plant``)."""
+    if not isinstance(data, dict):
+        return
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            continue
+        pattern = prefix + _node_pattern(str(key))
+        if isinstance(value.get('ros__parameters'), dict):
+            yield pattern, dict(_flat(value['ros__parameters']))
+        else:
+            yield from _file_tables(value, pattern)
+
+
+def _flat(params: dict[str, Any], prefix: str = '') -> Iterator[tuple[str, Any]]:
+    for key, value in params.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}', value
+
+
+def _matches(pattern: str, node: str) -> bool:
+    """rcl's node-name wildcards: ``/**`` any number of name tokens, ``/*`` exactly one."""
+    regex = ''.join('(/[^/]+)*' if token == '**' else '/[^/]+' if token == '*'
+                    else '/' + re.escape(token) for token in pattern.split('/')[1:])
+    return re.fullmatch(regex, node) is not None
 
 
 def _control_period(ros_args: Sequence[str]) -> float:
