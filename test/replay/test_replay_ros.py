@@ -220,8 +220,9 @@ def test_a_controller_answers_a_looped_replay_again_from_its_initial_state(
     with. Before the new-run rule it dropped every state of the second pass as late.
 
     The controller's queues are keep-last 10, so a stall of this process longer than 10
-    periods loses a state (and changes the answers after it): only the first 50 answers of
-    the second pass are compared, so a state lost in the first pass does not matter."""
+    played periods loses a state (and changes the answers after it): the bag is played at a
+    quarter of its speed (10 periods are then 40 ms), and only the first 50 answers of the
+    second pass are compared, so a state lost in the first pass does not matter."""
     from sensor_msgs.msg import JointState
 
     from vsc_controller.node import ControllerNode
@@ -248,7 +249,7 @@ def test_a_controller_answers_a_looped_replay_again_from_its_initial_state(
 
     try:
         proc = start_replay(ros_env, bag, '--topics', itf.ODOM, itf.IMU, itf.JOINT_STATES,
-                            '--loop', '--depth', 0, '--domain-id', domain_id)
+                            '--loop', '--rate', 0.25, '--depth', 0, '--domain-id', domain_id)
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline and proc.poll() is None and (
                 second_pass() is None or len(got) < scan['split'] + 50):
