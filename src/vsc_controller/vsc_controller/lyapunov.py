@@ -24,8 +24,8 @@ The paper writes Gamma^-1 H^T x~ and gives Gamma = diag(10e9, 10e9); with Gamma^
 the estimates would not move in a lifetime (NOTES section 3), so the printed number can only
 be the gain. The ``paper`` preset reads 10e9 as 1e10 (MATLAB's e-notation) and the printed
 D = diag(10e6, 10e6) as 1e6, as NOTES does; read alike they would be (1e9, 1e6) or
-(1e10, 1e7), and D = 1e7 makes the 1 kHz loop with one sample of delay unstable
-(:func:`vsc_controller.tuning.loop_damping`: spectral radius 2.54). With that convention the Lyapunov function is
+(1e10, 1e7), and D = 1e7 makes the 1 kHz loop unstable, with one sample of delay or none
+(:func:`vsc_controller.tuning.loop_damping`: spectral radius 2.54 and 5.48). With that convention the Lyapunov function is
 
     V = 1/2 x~^T A x~ + 1/2 p~^T Gamma^-1 p~                 (eq. 10 without its integral)
 
@@ -93,8 +93,8 @@ reference, delays), where the paper's law drifts (NOTES section 7).
 Low speed: below ``min_speed`` the output is zero and adaptation is frozen.
 
 Presets: ``paper`` (the paper's numbers, no projection, for the ideal loop) and ``tuned``
-(for the loop this stack runs: 1 kHz with one sample of transport delay; how the numbers were
-chosen: :mod:`vsc_controller.tuning`).
+(for the loop this stack runs: 1 kHz, designed for one sample of transport delay, the worse
+case of its loop; how the numbers were chosen: :mod:`vsc_controller.tuning`).
 """
 from __future__ import annotations
 
@@ -145,7 +145,7 @@ LYAPUNOV_SPECS: tuple[ParamSpec, ...] = (
 )
 
 #: Named presets. ``paper``: DETC2008-49304 as printed (Gamma read as a gain, p^(0) = 0, no
-#: projection). ``tuned``: 1 kHz loop with one sample of delay (see vsc_controller.tuning).
+#: projection). ``tuned``: 1 kHz loop, one sample of delay or none (see vsc_controller.tuning).
 LYAPUNOV_PRESETS: dict[str, dict[str, Any]] = {
     'paper': {'d_v': 1e6, 'd_r': 1e6, 'gamma_f': 1e10, 'gamma_r': 1e10,
               'cf0': 0.0, 'cr0': 0.0, 'projection': False},

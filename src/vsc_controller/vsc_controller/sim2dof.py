@@ -10,9 +10,10 @@ which have the linear stiffness C at small slip and the friction limit at large 
 stand-in for the Magic Formula of the 8-DOF plant, without its peak). The plant is
 integrated with classical RK4 (``substeps`` per control period, steer evaluated at every
 stage); the controller runs every ``dt`` on sampled measurements and its moment is held
-(zero-order hold) for one period, after ``delay_steps`` periods of transport delay (the
-stack's loop: plant -> controller -> allocator -> plant is one sample at 1 kHz), optionally
-through a first-order actuator lag ``tau`` and a limit ``ur_limit``.
+(zero-order hold) for one period, after ``delay_steps`` periods of transport delay (0: the
+stack's lockstep loop, and its real-time loop when the answer comes before the next tick; 1:
+a late answer, or a production ECU), optionally through a first-order actuator lag ``tau``
+(the moment applied over a period is the lag's mean over it) and a limit ``ur_limit``.
 
 Measurements given to the controller are exact unless asked otherwise: v_dot is the plant's
 at the sample, with the input of the period that ends there (what a_y - u r gives), plus an
@@ -165,6 +166,7 @@ def simulate(controller: Controller, plant: Plant2DOF, steer: Steer, duration: f
     ur_act = 0.0                                  # actuator state (lagged moment)
     v, r = v0, r0
     lag = math.exp(-dt / tau) if tau > 0.0 else 0.0
+    mean = tau / dt * (1.0 - lag) if tau > 0.0 else 0.0  # the lag's mean over a period
     u = plant.u
     uv_app, ur_app = 0.0, 0.0
     for k in range(n):
@@ -176,8 +178,10 @@ def simulate(controller: Controller, plant: Plant2DOF, steer: Steer, duration: f
         queue.append((out.Uv if apply_uv else 0.0, out.Ur))
         uv_cmd, ur_cmd = queue.pop(0)
         ur_cmd = max(-ur_limit, min(ur_limit, ur_cmd))
-        ur_act = lag * ur_act + (1.0 - lag) * ur_cmd      # exact ZOH of a first-order lag
-        uv_app, ur_app = uv_cmd, ur_act
+        # the lag's output under the held command: its mean over the period is applied (the
+        # moment's integral over the period exact), its end value carried to the next one
+        uv_app, ur_app = uv_cmd, ur_cmd + mean * (ur_act - ur_cmd)
+        ur_act = lag * ur_act + (1.0 - lag) * ur_cmd
         rec[:, k] = (t, v, r, delta, out.r_d, out.v_d, out.Ur, ur_app, out.Uv,
                      out.Cf_hat, out.Cr_hat)
         vs[k] = np.nan if out.V is None else out.V

@@ -3,9 +3,15 @@
 Run ``python -m vsc_controller.tuning`` (about a minute) to reproduce the numbers below.
 No rclpy here.
 
-The loop this stack runs: the controller at 1 kHz, one sample of transport delay (plant ->
-controller -> allocator -> plant), a yaw moment realised by braking, whose wheel-slip
-dynamics (5-10 ms, NOTES section 7) the 2-DOF design model neglects.
+The loop this stack runs: the controller at 1 kHz, a yaw moment realised by braking, whose
+wheel-slip dynamics (5-10 ms, NOTES section 7) the 2-DOF design model neglects. Its transport
+delay (plant -> controller -> allocator -> plant) is none in lockstep, and none in real time
+when the answer comes before the next tick: the plant applies the brake torque answered to
+the state of t_k over [t_k, t_k+1). A late answer in real time (2.6 % of the states in one
+process in the last bench run, more than half in three: README "Performance") is one sample
+of delay, as in a
+production ECU that applies a command computed from one sample at the next. The preset is
+designed for one sample of delay, the worse case; the delay-free loop is given beside it.
 
 Step 1, D22 from the delay (closed form). With true parameters the yaw error obeys
 I_z r~_dot = -B22 r~ - D22 r~(t - T) when the feedback arrives one sample T late (the feed-
@@ -16,18 +22,25 @@ forward terms cancel up to the sampling). Sampled with a zero-order hold:
 whose poles are real (no ringing) iff D22 <= B22 e^{-2bT} / (4 (1 - e^{-bT})), about
 I_z / (4 T) = 3.8e5 N m s/rad for the sedan at 1 kHz (B22 hardly matters). The paper's
 D22 = 1e6 gives complex poles with a damping ratio of 0.23 (a 140 Hz ring: the chatter of
-NOTES section 7). Adding a first-order lag tau for the unmodelled slip dynamics,
-:func:`loop_damping` computes the smallest damping ratio of the sampled loop. Table
-(sedan, 80 km/h, T = 1 ms, one sample of delay):
+NOTES section 7). Without the delay its pole is real (z = 0.35) and only the slip lag makes
+it ring. Adding a first-order lag tau for the unmodelled slip dynamics, :func:`loop_damping`
+computes the smallest damping ratio of the sampled loop. Table (sedan, 80 km/h, T = 1 ms):
 
-    D22 [N m s/rad]     3e4   1e5   1.5e5  2e5   3e5   1e6
-    tau = 0             1.00  1.00  1.00   1.00  1.00  0.23
-    tau = 5 ms          0.89  0.77  0.61   0.50  0.37  0.03
-    tau = 10 ms         0.91  0.57  0.45   0.38  0.28  0.03
-    tau = 50 ms         0.59  0.34  0.28   0.23  0.18  0.04
+    D22 [N m s/rad]           3e4   1e5   1.5e5  2e5   3e5   1e6
+    one sample of delay
+      tau = 0                 1.00  1.00  1.00   1.00  1.00  0.23
+      tau = 5 ms              0.89  0.77  0.61   0.50  0.37  0.03
+      tau = 10 ms             0.91  0.57  0.45   0.38  0.28  0.03
+      tau = 50 ms             0.59  0.34  0.28   0.23  0.18  0.04
+    no delay
+      tau = 0                 1.00  1.00  1.00   1.00  1.00  1.00
+      tau = 5 ms              1.00  0.83  0.68   0.59  0.47  0.20
+      tau = 10 ms             1.00  0.61  0.50   0.43  0.35  0.15
+      tau = 50 ms             0.60  0.36  0.30   0.26  0.21  0.10
 
 Chosen: D22 = 1e5, the largest round value with a damping ratio of at least 0.5 for any lag
-up to 10 ms (yaw-error bandwidth (B22 + D22)/I_z = 73 rad/s without lag). With a 50 ms
+up to 10 ms with one sample of delay (0.61 without; yaw-error bandwidth (B22 + D22)/I_z =
+73 rad/s without lag). With a 50 ms
 brake lag (or a 10 ms control period) it must come down to about 3e4, as NOTES section 7
 found. D11 = 1e5 N s/m as well; it multiplies v - v_d = 0 and has no effect (v_d = v).
 
@@ -62,7 +75,7 @@ should retune both numbers on the 8-DOF plant with the same criteria.
 Robustness row (printed by :func:`main`): road friction 0.5 while the controller's cap uses
 mu = 1, i.e. an unreachable reference. The sine with dwell and the sum of sines pass; the
 step fails: the estimates run to the bounds (projection keeps them there, as designed), the
-unlimited moment grows to several 1e5 N m and the sideslip to 45-60 deg. The same run with
+unlimited moment grows to several 1e5 N m and the sideslip to 45-61 deg. The same run with
 Gamma = 0 already reaches 42 deg: forcing an unreachable yaw rate with an unlimited moment
 makes the 2-DOF car slide, whatever the gains. The friction estimate mu matters more than
 the gains; projection only bounds the damage.
@@ -223,12 +236,14 @@ def main() -> None:  # pragma: no cover - a report, run by hand
     print(f'sedan at 80 km/h: B22 = {b22:.0f} N m s/rad, I_z = {model.yaw_inertia:.0f} kg m^2;'
           f' real poles with one sample of delay for D22 <= '
           f'{real_pole_limit(b22, model.yaw_inertia):.3g}')
-    print('smallest damping ratio of the sampled loop (one sample of delay, 1 kHz):')
     d22s = (3e4, 1e5, 1.5e5, 2e5, 3e5, 1e6)
-    print('  D22      ' + ''.join(f'{d:8.1e}' for d in d22s))
-    for tau in (0.0, 0.005, 0.01, 0.05):
-        print(f'  tau={tau * 1e3:3.0f}ms ' + ''.join(
-            f'{loop_damping(d, b22, model.yaw_inertia, tau=tau)[0]:8.2f}' for d in d22s))
+    for delay, what in ((1, 'one sample of delay'), (0, 'no delay')):
+        print(f'smallest damping ratio of the sampled loop ({what}, 1 kHz):')
+        print('  D22      ' + ''.join(f'{d:8.1e}' for d in d22s))
+        for tau in (0.0, 0.005, 0.01, 0.05):
+            print(f'  tau={tau * 1e3:3.0f}ms ' + ''.join(
+                f'{loop_damping(d, b22, model.yaw_inertia, delay=delay, tau=tau)[0]:8.2f}'
+                for d in d22s))
     print('\n2-DOF study, tanh tyres, mu = 1 (pass counts by Gamma):')
     print(study(model))
     print('\nthe same at Gamma = 1e8 for other D22:')
