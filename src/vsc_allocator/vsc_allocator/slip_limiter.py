@@ -12,7 +12,10 @@ force and no controlled yaw moment, so production ESC brakes through its ABS (va
 application of braking (ABS)").
 
 Slip. ``kappa = (omega r_e - v_x,wheel) / max(|v_x,wheel|, v_min)``: ARCHITECTURE.md's slip
-with a floor v_min on the reference speed so that it stays finite while stopping;
+with a floor v_min on the reference speed so that it stays finite while stopping (1 m/s by
+default: the limiter's own choice, not the plant's 3 m/s ``min_slip_speed``; between the two
+the plant's slip is the smaller, v_x,wheel / 3 of the one aimed at, so the wheel is braked
+less than planned, the safe side; the allocator plans nothing below u = 3 m/s);
 ``v_x,wheel`` is the wheel centre's speed along the wheel
 (:func:`vsc_allocator.geometry.wheel_longitudinal_speeds`). Braking makes kappa < 0. The
 target slip kappa* > 0 defines the slowest wheel speed allowed,

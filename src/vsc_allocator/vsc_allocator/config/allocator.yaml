@@ -19,7 +19,7 @@
       enabled: true                # ABS-like torque ceiling per wheel
       target: 0.1                  # largest braking slip |kappa|, below the tyre's force peak
       time_constant: 0.01          # s, approach of the wheel speed to the target slip
-      min_speed: 1.0               # m/s, floor on the slip's reference speed
+      min_speed: 1.0               # m/s, floor on the slip's reference speed (not the plant's 3 m/s: vsc_allocator.slip_limiter)
     actuator:
       lag_enabled: false           # first-order brake pressure lag
       tau: 0.05                    # s
