@@ -156,7 +156,7 @@ def reference_derivatives(m, x, delta, drive, brake, ax_held, ay_held, spin_dir=
         vabs = vx if vx >= 0.0 else -vx
         denom = vabs if vabs > vfloor else vfloor
         kappa = (omega * re - vx) / denom
-        alpha_kin = -math.atan2(vy, vabs)
+        alpha_kin = -math.atan2(vy, denom)
         if combined:
             fx, fy, mz = tyre.combined(kappa, alpha, fzi)
         else:

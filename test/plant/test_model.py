@@ -212,6 +212,23 @@ def test_standstill_and_spin_stay_finite():
     assert all(math.isfinite(v) for v in sim.state)
 
 
+@pytest.mark.parametrize('longitudinal_model', ['linear', 'combined'])
+def test_a_car_at_rest_pushed_sideways_comes_to_rest(longitudinal_model):
+    """At standstill the slip angle is -v_y / v_floor (the floored speed, as in the slip and
+    the relaxation rate), so the tyres act as a spring and damper on the lateral motion:
+    with sigma alpha_dot = -v - v_floor alpha and m v_dot = C alpha (one axle's worth),
+    v'' + (v_floor / sigma) v' + C / (m sigma) v = 0, an oscillation at a few Hz decaying at
+    v_floor / (2 sigma), about 4 per second. 1 cm/s of sideways speed is below 1e-7 m/s in
+    6 s (about 1e-9 here). With the true |v_x| in the slip angle any v_y gave 90 degrees, a
+    relay force that kept the car dithering at 1e-4 to 1e-3 m/s."""
+    sim = make_sim(speed_kmh=0.0, longitudinal_model=longitudinal_model)
+    sim.state[V] = 0.01
+    run(sim, 6.0)
+    assert abs(sim.state[V]) < 1e-7
+    assert abs(sim.state[R]) < 1e-7
+    assert max(abs(sim.state[i]) for i in ALPHA) < 1e-7
+
+
 # ---- parameters ---------------------------------------------------------------------------
 def test_bad_vehicle_values_are_refused_with_the_parameter_named():
     with pytest.raises(ParameterError, match="vehicle.a'"):
@@ -250,3 +267,4 @@ def test_the_1ms_step_error_is_small_and_first_order(bench_module, manoeuvre):
            for dt in (1e-3, 0.5e-3)}
     assert err[1e-3] < 5e-3 * peak
     assert 1.7 < err[1e-3] / err[0.5e-3] < 2.6      # first order: x2 per halving, not x16
+

@@ -488,7 +488,7 @@ def _derivatives(x, inputs, spin_dir, wheels, tyres, body, fz, steer, cs, sn, dx
         vabs = vx if vx >= 0.0 else -vx
         denom = vabs if vabs > vfloor else vfloor
         kappa = (x[8 + i] * re - vx) / denom
-        alpha_kin = -py_atan2(vy, vabs)
+        alpha_kin = -py_atan2(vy, denom)
         if combined:
             # (a LinearTyre with combined is refused by CompiledModel)
             fx, fy, mz = _combined(t, kappa, alpha, fzi, body)

@@ -83,9 +83,13 @@ where (v_x,i, v_y,i) = (u - r y_i, v + r x_i) is the wheel-centre velocity resol
 axes (the paper's delta - (v + a r)/u for small angles, with each wheel's own lateral
 position). Longitudinal slip (eq. 7) kappa_i = (omega_i r_e - v_x,i) / |v_x,i| (negative when
 braking). Fx is linear in slip (eq. 6, Fx = C_sigma kappa) saturated at the Magic Formula
-peak, or, selectable, Magic Formula '94 with combined slip (see :mod:`vsc_plant.tyre`). Both
-speeds in the denominators are floored at ``min_slip_speed`` so that standstill and locked
-wheels never divide by zero.
+peak, or, selectable, Magic Formula '94 with combined slip (see :mod:`vsc_plant.tyre`). The
+speed |v_x,i| is floored at ``min_slip_speed`` wherever it appears (slip, kinematic slip angle,
+relaxation rate), so that standstill and locked wheels never divide by zero, and so that near
+standstill a lateral velocity gives a slip angle of -v_y,i / v_floor and a force that damps
+it. (Up to December 2026 the slip angle took the true |v_x,i|: any lateral velocity at
+standstill gave a slip angle of 90 degrees: the lateral force switched like a relay and the car
+never came to rest; a review found it.)
 
 Roll steer and compliance steer (eq. 4): Dd_i = c_i Fy_i + eps_i phi. The paper writes
 c_i C_alpha,i alpha_i, the linear-tyre value of Fy_i; the Magic Formula force (pure slip, at the
@@ -471,7 +475,7 @@ class VehicleModel:
             vabs = vx if vx >= 0.0 else -vx
             denom = vabs if vabs > vfloor else vfloor
             kappa = (x[i_omega] * re - vx) / denom                             # eq. 7
-            alpha_kin = -_atan2(vy, vabs)                                      # eq. 3 (kinematic)
+            alpha_kin = -_atan2(vy, denom)                                     # eq. 3 (kinematic)
             if combined:
                 fx, fy, mz = tyre_combined(kappa, alpha, at)    # Tyre.combined at the load
             else:

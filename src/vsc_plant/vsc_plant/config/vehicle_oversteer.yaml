@@ -16,7 +16,7 @@ vehicle:
   sprung_pitch_inertia: 1565.8178787125541  # kg m^2        [CR2 I_y_s, IYS]
   sprung_yaw_inertia: 1577.2          # kg m^2              [derived] I_z - m_uf a^2 - m_ur b^2
   roll_yaw_product: 0.0               # kg m^2              [CR2 I_xz_s, IXZ]
-  a: 1.1561957064                     # m                   [CR2 a, LENA]
+  a: 1.1561957064                     # m                   [CR2 a, LENA] (the sprung CoM's, taken as the whole car's; the whole CoM is 1.6 cm further back: critical speed 52.3 instead of 56.5 m/s, README)
   b: 1.4227170936                     # m                   [CR2 b, LENB]
   track_front: 1.38684                # m                   [CR2 T_f, TRWF]
   track_rear: 1.36398                 # m                   [CR2 T_r, TRWB]

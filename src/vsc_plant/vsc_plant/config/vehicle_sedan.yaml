@@ -19,7 +19,7 @@ vehicle:
   sprung_pitch_inertia: 1342.2597688480864  # kg m^2        [CR1 I_y_s, IYS]
   sprung_yaw_inertia: 1338.05         # kg m^2              [derived] I_z - m_uf a^2 - m_ur b^2 (unsprung masses at the axles)
   roll_yaw_product: 0.0               # kg m^2              [CR1 I_xz_s, IXZ]
-  a: 0.88392                          # m                   [CR1 a, LENA] (given for the sprung CoM; the whole CoM is 3.3 cm further back, neglected)
+  a: 0.88392                          # m                   [CR1 a, LENA] (given for the sprung CoM, taken as the whole car's; the whole CoM is 3.3 cm further back, which would give K_us 0.70e-3 instead of 1.05e-3 rad/(m/s^2): README)
   b: 1.50876                          # m                   [CR1 b, LENB]
   track_front: 1.389888               # m                   [CR1 T_f, TRWF]
   track_rear: 1.423416                # m                   [CR1 T_r, TRWB]
