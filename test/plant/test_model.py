@@ -268,3 +268,36 @@ def test_the_1ms_step_error_is_small_and_first_order(bench_module, manoeuvre):
     assert err[1e-3] < 5e-3 * peak
     assert 1.7 < err[1e-3] / err[0.5e-3] < 2.6      # first order: x2 per halving, not x16
 
+
+def _rk4_amplification(z: float) -> float:
+    return 1.0 + z + z * z / 2.0 + z ** 3 / 6.0 + z ** 4 / 24.0
+
+
+def test_the_wheel_spin_rate_is_the_closed_form_and_rk4s_limit_is_refused():
+    """Below the slip floor the wheels' slip relaxes at a rate between C r_e^2 / (I_w v_floor)
+    (one wheel) and that plus 4 C / (m v_floor) (four alike, the body along); a dt that puts
+    it beyond RK4's real-axis limit (2.785) is refused, naming both parameters and the way
+    out; just inside the limit a nudged wheel at 1 m/s settles, just outside it grows, RK4's
+    amplification |R(-rate dt)| being over 1 per step."""
+    car = load_preset('sedan')
+    sim = make_sim(speed_kmh=0.0)
+    rate = sim.model.wheel_spin_rate()
+    one = max(car.slip_stiffness_front, car.slip_stiffness_rear) \
+        * car.rolling_radius ** 2 / car.wheel_inertia / 3.0
+    assert one < rate < one + 4.0 * car.slip_stiffness_front / car.mass / 3.0
+    dt_limit = 2.785 / rate
+    with pytest.raises(ParameterError, match=r"'dt'.*'min_slip_speed'.*raise min_slip_speed"):
+        make_sim(dt=1.02 * dt_limit)
+    make_sim(dt=1.02 * dt_limit, min_slip_speed=3.1)      # a higher floor is accepted
+    model = sim.model
+    for factor, grows in ((0.98, False), (1.02, True)):
+        dt = factor * dt_limit
+        x = model.initial_state(1.0)                       # 1 m/s: below the floor
+        x[OMEGA[0]] *= 1.001
+        free = x[U] / car.rolling_radius
+        nudge = x[OMEGA[0]] - free
+        for _ in range(200):
+            x = model.step(x, dt, 0.0, (0.0,) * 4, (0.0,) * 4, 0.0, 0.0)
+        ratio = abs(x[OMEGA[0]] - x[U] / car.rolling_radius) / abs(nudge)
+        assert (ratio > 1.0) is grows, (factor, ratio)
+    assert abs(_rk4_amplification(-2.7853)) == pytest.approx(1.0, abs=1e-4)

@@ -351,6 +351,31 @@ class VehicleModel:
         self._held_key: tuple | None = None      # the last held(): its arguments and result
         self._held_value: list[tuple] = []
 
+    def wheel_spin_rate(self) -> float:
+        """The fastest mode of the wheels' slip [1/s] at the static loads, straight running.
+
+        At wheel-centre speeds up to the slip floor the slip is (omega r_e - u) / v_floor
+        (eq. 7), Fx_i = C_i times it, and eqs. 5 and 1 give for the slip speeds
+        s_i = omega_i r_e - u
+
+            s_i_dot = -(C_i / v_floor) (r_e^2 / I_w) s_i - (1 / m) sum_j (C_j / v_floor) s_j,
+
+        the tyre pulling each wheel back to free rolling and the body along with them; the
+        rate is the largest eigenvalue of that matrix (the four wheels in phase: about
+        C r_e^2 / (I_w v_floor) plus 6 % for the sedan). C is the slip stiffness dFx/dkappa
+        (``slip_stiffness_*`` for the linear Fx, the Magic Formula's BCD_x at the static load
+        for combined slip). Above the floor the rates are smaller by v_floor / |v_x|. Explicit
+        integrators have a limit on rate x dt (:class:`PlantSim`).
+        """
+        import numpy as np
+        if self.combined and self.options.tyre_model == 'mf94':
+            stiffness = [t.slip_stiffness(fz) for t, fz in zip(self.mf_tyres, self.fz_static)]
+        else:
+            stiffness = list(self.c_sigma)
+        c = np.array(stiffness) / self.v_floor
+        rates = np.diag(c * self.re * self.re * self.inv_Iw) + np.outer(np.ones(4), c) / self.m
+        return float(max(np.linalg.eigvals(rates).real))
+
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
         """Use other tyre objects (same interface as :class:`LinearTyre`), e.g. for checks of
         the rigid-body equations without tyre forces, or a subclass of

@@ -20,6 +20,9 @@ from vsc_plant.vehicle import VehicleParams
 
 _P = ParamSpec
 BACKENDS = ('python', 'numba')
+#: Classical RK4 is stable for y' = -lambda y (lambda > 0) while lambda dt <= 2.785 (its
+#: stability polynomial 1 + z + z^2/2 + z^3/6 + z^4/24 has modulus 1 at z = -2.7853).
+RK4_REAL_LIMIT = 2.785
 #: Simulation parameters (the node's top-level parameters).
 SIM_SPECS: tuple[ParamSpec, ...] = (
     _P('dt', 0.001, 'RK4 integration step', 's', 0.0, 0.01, lo_open=True),
@@ -78,6 +81,7 @@ class PlantSim:
                 raise ParameterError(f"parameter 'backend': 'numba' needs the numba package "
                                      f"({exc}); install requirements.txt or use 'python'") from exc
             self.stepper = CompiledModel(self.model)
+        self._check_wheel_spin_stability()
         self.steer = steer
         sp = check_all(SPEED_SPECS, speed or {}, prefix='speed.')
         target = sp['target_kmh'] / 3.6
@@ -98,6 +102,27 @@ class PlantSim:
         self.ax = 0.0
         self.ay = 0.0
         self.wheel_angles = [0.0, 0.0, 0.0, 0.0]   # rad, for the joint states only
+
+    def _check_wheel_spin_stability(self) -> None:
+        """Refuse a ``dt`` and ``min_slip_speed`` at which RK4 is unstable in the wheel spin.
+
+        Below the slip floor a wheel's spin relaxes at :meth:`VehicleModel.wheel_spin_rate`;
+        over RK4's limit a nudged wheel does not settle but oscillates, bounded by the tyre's
+        saturation, so the state stays finite and wrong (a review measured 0.04 m/s of slip
+        speed at dt = 2 ms near 5 km/h). The defaults (1 ms, 3 m/s) have a factor of 1.8 in
+        hand for the sedan at its static loads (dt up to 1.83 ms); load transfer onto a
+        wheel raises its rate.
+        """
+        dt, floor = self.config.dt, self.config.min_slip_speed
+        rate = self.model.wheel_spin_rate()
+        if rate * dt > RK4_REAL_LIMIT:
+            need = rate * floor * dt / RK4_REAL_LIMIT
+            raise ParameterError(
+                f"parameters 'dt' = {dt} s and 'min_slip_speed' = {floor} m/s: RK4 is unstable "
+                f"in the wheel spin at wheel-centre speeds below {need:.2f} m/s (spin rate "
+                f"{rate:.0f} 1/s at the slip floor, times dt {rate * dt:.2f} > "
+                f"{RK4_REAL_LIMIT}); raise min_slip_speed to {need:.2f} m/s or more, or lower "
+                f"dt to {RK4_REAL_LIMIT / rate:.2g} s or less")
 
     # ---- inputs -----------------------------------------------------------------------
     def set_brake(self, torques: Sequence[float]) -> tuple[float, float, float, float]:
