@@ -73,7 +73,8 @@ def test_coasting_deceleration_matches_rolling_resistance_and_drag():
 # ---- steady cornering -------------------------------------------------------------------
 @pytest.mark.parametrize('preset', ['sedan', 'oversteer'])
 def test_steady_state_gains_match_single_track_formulas(preset):
-    """r/delta = u/(L + K u^2), a_y/delta = u^2/(L + K u^2), K = (m/L)(b/Cf - a/Cr): 2 %."""
+    """r/delta = u/(L + K u^2), a_y/delta = u^2/(L + K u^2), K = (m/L)(b/Cf - a/Cr), within
+    0.1 % (the README quotes below 0.01 %)."""
     delta = 0.01                                             # road-wheel angle [rad]
     veh = load_preset(preset)
     sim = make_sim(preset, maneuver='constant', amplitude_deg=delta * veh.steering_ratio / DEG,
@@ -84,11 +85,40 @@ def test_steady_state_gains_match_single_track_formulas(preset):
     cr = 2.0 * sim.model.tyres[2].c_alpha
     _, yaw_gain, ay_gain = bicycle(veh, cf, cr, u)
     out = sim.outputs()
-    assert sim.state[R] / delta == pytest.approx(yaw_gain, rel=0.02)
-    assert out.ay / delta == pytest.approx(ay_gain, rel=0.02)
+    assert sim.state[R] / delta == pytest.approx(yaw_gain, rel=1e-3)
+    assert out.ay / delta == pytest.approx(ay_gain, rel=1e-3)
     # and the linear tyres are the paper's axle stiffnesses at static load
     assert cf == pytest.approx(120_000, rel=0.01)
     assert cr == pytest.approx(84_000, rel=0.01)
+
+
+@pytest.mark.parametrize('preset, roll_centres', [('sedan', (0.0, 0.0)), ('oversteer', (0.0, 0.0)),
+                                                   ('sedan', (0.08, 0.25))])
+def test_normal_loads_carry_the_weight_and_the_moments_of_braking_in_a_steady_turn(
+        preset, roll_centres):
+    """Braking at 3 m/s^2 in a steady left turn at 4 m/s^2 (the steady roll angle,
+    phi = m' h a_y / (C_phi - m' g h)): the four loads sum to m g; the rear axle loses
+    m h_cg |a_x| / L; and right minus left, times half the track, is the moment about the
+    ground of the sprung mass's inertial force at its height above the ground (roll axis
+    height plus h), its weight offset by the roll (m' g h phi), and the unsprung masses'
+    inertial forces at their height."""
+    veh = load_preset(preset, roll_centre_height_front=roll_centres[0],
+                      roll_centre_height_rear=roll_centres[1])
+    model = make_sim(preset, vehicle_overrides=dict(
+        roll_centre_height_front=roll_centres[0], roll_centre_height_rear=roll_centres[1])).model
+    ms, h, L = veh.sprung_mass, veh.roll_arm, veh.wheelbase
+    ax, ay = -3.0, 4.0
+    phi = ms * h * ay / (veh.roll_stiffness - ms * G * h)
+    fl, fr, rl, rr = model.normal_loads(phi, 0.0, ax, ay)
+    assert fl + fr + rl + rr == pytest.approx(veh.mass * G, rel=1e-12)
+    assert rl + rr - 2.0 * veh.static_loads[2] == pytest.approx(
+        veh.mass * veh.cg_height * ax / L, rel=1e-12)
+    h_axis = (veh.b * roll_centres[0] + veh.a * roll_centres[1]) / L   # under the sprung CoM
+    moment = (ms * ay * (h_axis + h) + ms * G * h * phi
+              + (veh.unsprung_mass_front + veh.unsprung_mass_rear) * veh.unsprung_cg_height * ay)
+    got = 0.5 * veh.track_front * (fr - fl) + 0.5 * veh.track_rear * (rr - rl)
+    assert got == pytest.approx(moment, rel=1e-9)
+    assert fr > fl and rr > rl and fl + fr > rl + rr     # outer (right) side, front loaded
 
 
 def test_sedan_understeers_and_oversteer_preset_oversteers():
@@ -199,6 +229,32 @@ def test_free_body_roll_frequency_and_lateral_momentum():
     assert len(crossings) >= 3
     assert period == pytest.approx(2.0 * math.pi / omega_n, rel=2e-3)
     assert math.hypot(sim.state[PHI], sim.state[P] / omega_n) == pytest.approx(0.02, rel=1e-3)
+
+
+def test_a_free_body_rolling_in_a_yaw_spin_keeps_its_linear_momentum():
+    """No tyre forces, no roll damping, u = 20 m/s, r = 0.5 rad/s, rolling at 0.02 rad: the
+    body-axis momenta P_x = m u + m' h phi r and P_y = m v - m' h phi_dot (the sprung mass's
+    lateral motion as it rolls) turn with the body, Newton's law for a free body. This holds
+    the roll-yaw couplings of eq. 1 (2 m' h r phi_dot, m' h phi r_dot, m' h r^2 phi), which a
+    free body at rest does not exercise."""
+    sim = make_sim(speed_kmh=72.0, speed_mode='coast', start=0.0,
+                   vehicle_overrides={'roll_damping_front': 0.0, 'roll_damping_rear': 0.0})
+    sim.model.replace_tyres((LinearTyre(0.0),) * 4, slip_stiffness=(0.0,) * 4)
+    sim.state[R], sim.state[PHI] = 0.5, 0.02
+    veh = sim.vehicle
+    k = veh.sprung_mass * veh.roll_arm
+
+    def momentum(x):
+        px, py = veh.mass * x[U] + k * x[PHI] * x[R], veh.mass * x[V] - k * x[P]
+        c, s = math.cos(x[PSI]), math.sin(x[PSI])
+        return px * c - py * s, px * s + py * c
+
+    p0 = momentum(sim.state)
+    for _ in range(20):
+        run(sim, 0.1)
+        p = momentum(sim.state)
+        assert math.hypot(p[0] - p0[0], p[1] - p0[1]) < 1e-7 * math.hypot(*p0)
+    assert abs(sim.state[PSI]) > 0.0 and abs(sim.state[P]) > 0.01   # it turned and rolled
 
 
 # ---- robustness of the numerics -----------------------------------------------------------
