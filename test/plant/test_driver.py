@@ -1,4 +1,4 @@
-"""Driver inputs against their definitions (FMVSS 126 S7.5.2 and S7.5.3, the paper's step)."""
+"""Driver inputs against their definitions (FMVSS 126 S7.6 and S7.9.1, the paper's step)."""
 from __future__ import annotations
 
 import math

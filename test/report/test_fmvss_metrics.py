@@ -113,6 +113,25 @@ def test_zeroing_removes_a_sensor_offset_from_yaw_rate_and_ay():
     assert ch.ay[T > 2.5].mean() == pytest.approx(4.0, abs=1e-4)
 
 
+@pytest.mark.parametrize('amp_deg', [23.5, -26.0])
+def test_a_small_amplitude_is_zeroed_on_the_static_data_before_its_steer(amp_deg):
+    """Below about 28.6 deg a 0.7 Hz steer's first quarter-wave never holds 75 deg/s for
+    200 ms (peak rate 2 pi 0.7 A); its reversal does, once the wheel is near A. Zeroing on the
+    1 s before that (the rule's "next instant", S7.11.5.1) took the first half-wave of the
+    steer as the offset and put BOS 0.5 s late; the channels are zeroed on the static data
+    before the steer instead, and BOS is where the ideal trace reaches 5 deg."""
+    swa = swd_angle(T, amp_deg * DEG, start=START, freq=FREQ, dwell=DWELL)
+    yaw = 0.01 + 0.2 * swa                              # an offset at rest, then the steer
+    ch = mt.process_swd_channels(T, swa + 1.0 * DEG, yaw, 5.0 * swa)
+    assert ch.offsets[0] == pytest.approx(1.0 * DEG, abs=0.01 * DEG)
+    assert ch.offsets[1] == pytest.approx(0.01, abs=1e-4)
+    assert any('after the steer had begun' in n for n in ch.notes)
+    bos = mt.beginning_of_steer(T, ch.swa, t_from=ch.zero_start)
+    expected = START + math.asin(5.0 / abs(amp_deg)) / (2 * math.pi * FREQ)
+    assert bos == pytest.approx(expected, abs=0.002)
+    assert mt.completion_of_steer(T, ch.swa, bos) == pytest.approx(COS_EXACT, abs=0.02)
+
+
 # ------------------------------------------------------ yaw-rate ratio (S5.2.1, S5.2.2, S7.11.8)
 
 def yaw_trace(at_1s: float, at_175s: float, *, later_bigger: bool = False) -> np.ndarray:
@@ -291,6 +310,26 @@ def test_A_needs_0_3_g():
     t, swa, ay = sis_trace(1, per_deg_g=0.015)
     res = mt.slowly_increasing_steer_A(t, swa, np.clip(ay, None, 0.25 * mt.G))
     assert math.isnan(res.A_deg) and res.notes
+
+
+def test_A_takes_the_first_pass_through_the_window_only():
+    """a_y rises at 0.015 g/deg to 0.6 g, then falls back through the window while the steer
+    still rises (a car letting go): the points of the fall would bend the line (A = 313.5
+    deg before); only the first pass counts, A = 20 deg."""
+    t, swa, _ = sis_trace(1, per_deg_g=0.015)
+    delta = np.abs(swa) / DEG
+    ay = np.where(delta <= 40.0, 0.015 * delta, np.maximum(0.6 - 0.02 * (delta - 40.0), 0.0))
+    res = mt.slowly_increasing_steer_A(t, swa, ay * mt.G)
+    assert res.A_deg == pytest.approx(20.0, abs=0.1)
+
+
+def test_A_is_zeroed_past_an_angle_sensor_offset():
+    """A 1 deg offset of the angle sensor at rest (what S7.11.1's zeroing removes) is zeroed
+    on the static data before the steer: A stays 20 deg (21 deg before, not zeroed)."""
+    t, swa, ay = sis_trace(1, per_deg_g=0.015)
+    res = mt.slowly_increasing_steer_A(t, swa + 1.0 * DEG, ay)
+    assert res.A_deg == pytest.approx(20.0, abs=0.1)
+    assert not res.notes
 
 
 def test_characteristic_A_averages_absolute_values_to_0_1_deg():

@@ -181,7 +181,8 @@ def sis_bag(path, direction: int):
                              'controller': {'controller.type': 'none'}})
 
 
-def swd_bag(path, amp_deg: float, stable: bool, controller: str = 'pi'):
+def swd_bag(path, amp_deg: float, stable: bool, controller: str = 'pi',
+            speed_kmh: float = 80.0):
     """A first-steer-left run: the yaw rate either decays before COS + 1 s or stays."""
     t = T_SWD
     cos = 1.0 + 1.0 / 0.7 + 0.5
@@ -189,7 +190,7 @@ def swd_bag(path, amp_deg: float, stable: bool, controller: str = 'pi'):
     yaw = piecewise([(1.0, 0.0), (1.45, 15.0), (1.95, 0.0), (2.3, -20.0), (2.5, -20.0),
                      *tail])(t) * DEG
     ay = np.where(t >= 1.0, 4.0, 0.0)            # 4 * 1.07^2 / 2 = 2.29 m: responsive
-    sig = {'u': np.full_like(t, 80 / 3.6), 'swa': swd_angle(t, amp_deg * DEG), 'r': yaw,
+    sig = {'u': np.full_like(t, speed_kmh / 3.6), 'swa': swd_angle(t, amp_deg * DEG), 'r': yaw,
            'ay': ay}
     return write_bag(path, t, sig, params={
         'plant': plant_params(maneuver='sine_with_dwell', amplitude_deg=amp_deg,
@@ -240,6 +241,18 @@ def test_group_verdicts_incomplete_and_undetermined(fmvss_bags):
     # A given by the caller instead of the slowly-increasing-steer bags
     (r,) = report.evaluate_fmvss([fmvss_bags['pass']], A_deg=25.0)
     assert r.swd.multiple_of_A == pytest.approx(4.0) and r.swd.displacement_applies is False
+
+
+def test_a_run_entered_outside_80_2_kmh_counts_neither_way(fmvss_bags, tmp_path):
+    """S7.9.2: the sine with dwell is entered at 80 +- 2 km/h. A run at 77.5 km/h that would
+    pass is not valid: its verdict is undetermined, and so is the group's."""
+    slow = swd_bag(tmp_path / 'swd_100_slow', 100.0, True, speed_kmh=77.5)
+    results = report.evaluate_fmvss([*fmvss_bags['sis'], slow])
+    (r,) = [r for r in results if r.swd is not None]
+    assert r.swd.passed is True and r.valid is False and r.passed is None
+    assert any('outside 80 ± 2 km/h' in n for n in r.notes)
+    (g,) = report.fmvss_groups(results)
+    assert g.verdict == 'UNDETERMINED'
 
 
 def test_fmvss_table_and_report_files(fmvss_bags, tmp_path):

@@ -148,7 +148,6 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
         sis_bags = [r.bag for r in results if r.job.name.startswith('sis_') and r.ok]
         sis = [x for x in evaluate_fmvss(sis_bags) if x.sis is not None]
         swd: list[Job] = []
-        A_by_vehicle: dict[str, float] = {}
         for v in vehicles:
             values = [x.sis.A_deg for x in sis if x.vehicle == v and math.isfinite(x.sis.A_deg)]
             if len(values) < 2:
@@ -156,7 +155,6 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
                       file=sys.stderr)
                 continue
             A = mt.characteristic_A(values)
-            A_by_vehicle[v] = A
             amplitudes = mt.swd_amplitudes(A)[::amplitude_stride]
             print(f'vsc_evaluate: {v}: A = {A:.1f} deg, {len(amplitudes)} amplitudes '
                   f'{amplitudes[0]:.1f} ... {amplitudes[-1]:.1f} deg', file=sys.stderr)
@@ -168,7 +166,9 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
         failed += [r for r in swd_results if not r.ok]
         t_read = time.monotonic()
         loaded = _load_parallel(sis_bags + [r.bag for r in swd_results if r.ok], workers)
-        fm = evaluate_fmvss([], A_deg=A_by_vehicle, runs=loaded)
+        # A from the slowly-increasing-steer bags among them: the same values as above (the
+        # same bags and function), and the report names where A came from
+        fm = evaluate_fmvss([], runs=loaded)
         print(f'vsc_evaluate: {len(loaded)} bags read and evaluated in '
               f'{time.monotonic() - t_read:.0f} s', file=sys.stderr)
         section = fmvss_section(fm, report_dir)

@@ -30,7 +30,7 @@ and a keyword argument lets a caller make another.
 
 Sources: the section numbers are those of the current 571.126 text (eCFR / Cornell LII); the
 procedure itself was also checked against GB/T 30677-2014 (English translation), which is
-derived from UN GTR No. 8 as FMVSS 126 is and states the same steps (its 7.10.x = S7.11.x).
+derived from UN GTR No. 8 as FMVSS 126 is and states the same steps (in its section 7.10).
 Only the rule's wording was used, never its sentences.
 
 Units: SI and radians in and out, except where a name says ``_deg`` (FMVSS amplitudes and A are
@@ -241,8 +241,8 @@ def zero_phase_lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, *, poles: 
     not say whether its cut-off is that of each pass or of the pair:
 
     - ``cutoff_of='combined'`` (default): each pass is designed at the frequency that makes the
-      forward-backward pair -3 dB at ``cutoff_hz`` (for 6 poles per pass, 1.06 x the cut-off
-      at low fs ratios), so the stated cut-off is the -3 dB point of the whole filter;
+      forward-backward pair -3 dB at ``cutoff_hz`` (for 6 poles per pass, about 1.076 x the
+      cut-off at low fs ratios: (sqrt(2) - 1)^(-1/12)), so the stated cut-off is the -3 dB point of the whole filter;
     - ``cutoff_of='pass'``: each pass is -3 dB at ``cutoff_hz`` (the pair is -6 dB there), as a
       plain ``filtfilt`` of a 6th-order design does.
 
@@ -357,8 +357,11 @@ def process_swd_channels(t: np.ndarray, swa: np.ndarray, yaw_rate: np.ndarray, a
     (ideal, roll-compensated, at the CoM), so no transformation is applied here. S7.11.4: the
     steering rate. S7.11.5: each channel is zeroed by subtracting its mean over the 1.0 s
     before the end of the zeroing range (shorter if the record starts later). If the rate never
-    passes the 75 deg/s test (a very small amplitude), the channels are zeroed over the 1.0 s
-    before the steering-wheel angle first leaves +-0.5 deg, and a note says so.
+    passes the 75 deg/s test, or first passes it only after the angle has left +-5 deg (the
+    reversal of a 0.7 Hz steer below about 28.6 deg, whose first quarter-wave never holds 75
+    deg/s for 200 ms; the rule's "next instant" would zero on the first half-wave of the
+    steer), the channels are zeroed over the 1.0 s before the steering-wheel angle first
+    leaves +-0.5 deg of its starting value, and a note says so.
     """
     t = np.asarray(t, float)
     fs = _fs(t)
@@ -375,12 +378,21 @@ def process_swd_channels(t: np.ndarray, swa: np.ndarray, yaw_rate: np.ndarray, a
         ay_f = zero_phase_lowpass(np.asarray(ay, float), fs, ay_cutoff_hz, cutoff_of=cutoff_of)
     rate = steering_rate(t, swa_f)
     t_end = zeroing_range_end(t, rate)
-    if not math.isfinite(t_end):
-        moved = np.nonzero(np.abs(swa_f) > 0.5 * _DEG)[0]
-        t_ref = float(t[moved[0]]) if moved.size else float(t[-1])
-        notes.append('steering rate never exceeded 75 deg/s for 200 ms (S7.11.5.1): zeroed '
+    t_left = _left_rest(t, swa_f, 0.5 * _DEG)
+    if math.isfinite(t_end) and t_end > _left_rest(t, swa_f, 5.0 * _DEG):
+        # The first steer of an amplitude below about 28.6 deg (0.7 Hz) never holds 75 deg/s
+        # for 200 ms; its reversal does, after the wheel passed BOS's 5 deg: the 1 s before it
+        # would hold the first half-wave of the steer, not the static data S7.11.1-S7.11.3
+        # zero on (it moved BOS by about 0.5 s; a review found it).
+        notes.append(f'the steering rate first held 75 deg/s for 200 ms at {t_end:.3f} s, after '
+                     'the steer had begun (S7.11.5.1; the reversal of a small amplitude): zeroed '
                      'over the 1 s before the steering wheel left +-0.5 deg')
-        t_end_used = t_ref
+        t_end = math.nan
+    if not math.isfinite(t_end):
+        if not notes:
+            notes.append('steering rate never exceeded 75 deg/s for 200 ms (S7.11.5.1): '
+                         'zeroed over the 1 s before the steering wheel left +-0.5 deg')
+        t_end_used = t_left
     else:
         t_end_used = t_end
     t_start = max(float(t[0]), t_end_used - zero_range_s)
@@ -392,6 +404,14 @@ def process_swd_channels(t: np.ndarray, swa: np.ndarray, yaw_rate: np.ndarray, a
     return SwdChannels(t=t, swa=swa_f - offs[0], yaw_rate=r_f - offs[1], ay=ay_f - offs[2],
                        swa_rate=rate, zero_end=t_end, zero_start=t_start, offsets=offs,
                        notes=notes)
+
+
+def _left_rest(t: np.ndarray, swa: np.ndarray, band: float) -> float:
+    """First time the (filtered) steering-wheel angle is more than ``band`` from its value at
+    the record's start, which is the rest position before any zeroing (an angle sensor's
+    offset included); the record's end if never."""
+    moved = np.nonzero(np.abs(swa - swa[0]) > band)[0]
+    return float(t[moved[0]]) if moved.size else float(t[-1])
 
 
 def beginning_of_steer(t: np.ndarray, swa: np.ndarray, *, t_from: float = -math.inf,
@@ -682,9 +702,11 @@ def slowly_increasing_steer_A(t: np.ndarray, swa: np.ndarray, ay: np.ndarray, *,
     zeroing range of S7.11.5 cannot apply to a 13.5 deg/s input).
 
     Regression window: the rule says "linear regression" but not over which data; used here:
-    the part of the ramp (up to the largest angle) where |a_y| lies in ``window_g`` (default
-    0.1 g to 0.375 g, a band around 0.3 g that stays clear of the near-zero start and of the
-    saturation above). Returns NaN for A if 0.3 g is not reached.
+    the ramp's first pass through ``window_g`` (default 0.1 g to 0.375 g, a band around 0.3 g
+    that stays clear of the near-zero start and of the saturation above): the samples in the
+    band before a_y first exceeds its top (and before the largest angle), so that a car whose
+    a_y falls back through the band as it lets go adds no points. Returns NaN for A if 0.3 g
+    is not reached.
     """
     t = np.asarray(t, float)
     notes: list[str] = []
@@ -694,8 +716,7 @@ def slowly_increasing_steer_A(t: np.ndarray, swa: np.ndarray, ay: np.ndarray, *,
         fs = _fs(t)
         swa_f = zero_phase_lowpass(np.asarray(swa, float), fs, 10.0, cutoff_of=cutoff_of)
         ay_f = zero_phase_lowpass(np.asarray(ay, float), fs, 6.0, cutoff_of=cutoff_of)
-        moved = np.nonzero(np.abs(swa_f) > 0.5 * _DEG)[0]
-        t_ref = float(t[moved[0]]) if moved.size else float(t[-1])
+        t_ref = _left_rest(t, swa_f, 0.5 * _DEG)
         m = (t >= t_ref - zero_range_s) & (t < t_ref)
         if m.any():
             swa_f = swa_f - np.mean(swa_f[m])
@@ -706,8 +727,10 @@ def slowly_increasing_steer_A(t: np.ndarray, swa: np.ndarray, ay: np.ndarray, *,
     direction = 1 if swa_f[i_max] > 0 else -1
     lo, hi = window_g[0] * G, window_g[1] * G
     a_dir = direction * ay_f
+    above = np.nonzero(a_dir[:i_max + 1] > hi)[0]
+    end = int(above[0]) if above.size else i_max + 1        # the first pass only
     sel = np.zeros(len(t), bool)
-    sel[:i_max + 1] = True
+    sel[:end] = True
     sel &= (a_dir >= lo) & (a_dir <= hi) & np.isfinite(a_dir) & np.isfinite(swa_f)
     target = target_g * G
     if np.nanmax(a_dir[:i_max + 1]) < target:

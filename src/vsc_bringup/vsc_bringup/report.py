@@ -511,10 +511,15 @@ class FmvssRun:
     sis: mt.SisResult | None = None
     t: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    #: made under the rule's conditions: False for a sine with dwell entered outside
+    #: 80 +- 2 km/h (S7.9.2), which then counts neither as a pass nor as a failure
+    valid: bool = True
 
     @property
     def passed(self) -> bool | None:
-        return None if self.swd is None else self.swd.passed
+        """The run's verdict (:attr:`vsc_bringup.metrics.SwdResult.passed`); None when a
+        criterion could not be evaluated or the run is not :attr:`valid`."""
+        return None if self.swd is None or not self.valid else self.swd.passed
 
     @property
     def group(self) -> tuple[str, str]:
@@ -615,8 +620,10 @@ def evaluate_fmvss(bag_dirs: Iterable[Path | str], *,
         if A is None:
             notes.append('A unknown: S5.2.3 applicability (5A and above) undetermined')
         speed = _entry_speed(run, res.t_bos)
-        if math.isfinite(speed) and abs(speed - 80.0) > 2.0:
-            notes.append(f'entry speed {speed:.1f} km/h is outside 80 ± 2 km/h (S7.9.2)')
+        valid = not (math.isfinite(speed) and abs(speed - 80.0) > 2.0)
+        if not valid:
+            notes.append(f'entry speed {speed:.1f} km/h is outside 80 ± 2 km/h (S7.9.2): '
+                         'not a valid run, counted neither way')
         if run.scenario.speed.get('mode') not in (None, 'coast'):
             notes.append(f"speed mode {run.scenario.speed.get('mode')!r}: S7.9.2 asks for "
                          'coasting')
@@ -625,7 +632,7 @@ def evaluate_fmvss(bag_dirs: Iterable[Path | str], *,
                             controller=run.scenario.controller_label, maneuver='sine_with_dwell',
                             direction=_direction(sign), amplitude_deg=res.amplitude_deg,
                             entry_speed_kmh=speed, A_deg=A, A_source=source, swd=res,
-                            t=run.t, notes=notes))
+                            t=run.t, notes=notes, valid=valid))
     return out
 
 
@@ -634,7 +641,8 @@ def fmvss_groups(results: Sequence[FmvssRun], *, tol_deg: float = 0.5) -> list[F
 
     - FAIL: a run fails S5.2.1, S5.2.2 or (where it applies) S5.2.3;
     - UNDETERMINED: no run fails but some criterion could not be evaluated (e.g. A unknown, a
-      record too short);
+      record too short) or a run was not made under the rule's conditions (an entry speed
+      outside 80 +- 2 km/h);
     - INCOMPLETE: every run passes, but the series of S7.9.3 / S7.9.4 is not complete in both
       directions (the missing amplitudes are listed);
     - PASS: every run of both complete series passes.
@@ -720,7 +728,7 @@ def fmvss_table(bags_or_results: Sequence[FmvssRun] | Sequence[Path | str], **kw
                          _fmt(s.displacement_path, 2), _check(s.pass_1s), _check(s.pass_175s),
                          ('n/a (< 5A)' if s.displacement_applies is False
                           else _check(s.pass_displacement)),
-                         _check(s.passed), '; '.join(r.notes)])
+                         _check(r.passed), '; '.join(r.notes)])
         parts += ['### Sine with dwell (S7.9), per run', '',
                   'Yaw rate ratio = yaw rate at COS + 1.000 s (1.750 s) over the peak yaw rate '
                   'after the steering reversal (S5.2.1 <= 35 %, S5.2.2 <= 20 %); lateral '

@@ -8,11 +8,11 @@ steering ratio to get the road-wheel angle delta. Manoeuvres:
     (0 gives the paper's ideal step; ISO 7401 step-steer tests use rise times of about
     0.1-0.2 s, hence the default 0.1 s of the scenario files).
 ``sine_with_dwell``
-    FMVSS 126 (49 CFR 571.126) S7.5.3: a sine of frequency ``frequency`` (0.7 Hz) whose
+    FMVSS 126 (49 CFR 571.126) S7.9.1: a sine of frequency ``frequency`` (0.7 Hz) whose
     second peak is held for ``dwell`` (0.5 s) before the last quarter period returns to zero.
     The first half period steers in the direction of ``amplitude``'s sign.
 ``slow_increase``
-    FMVSS 126 S7.5.2 slowly increasing steer: ``rate`` (13.5 deg/s) from ``start_time``
+    FMVSS 126 S7.6 slowly increasing steer: ``rate`` (13.5 deg/s) from ``start_time``
     until ``amplitude`` is reached (the sign of ``amplitude`` gives the direction).
 ``constant``
     ``amplitude`` from ``start_time`` on.
@@ -36,9 +36,9 @@ STEER_SPECS: tuple[ParamSpec, ...] = (
     _P('amplitude_deg', 80.0, 'steering-wheel amplitude (negative steers right)', 'deg', -720.0, 720.0),
     _P('start_time', 1.0, 'time the manoeuvre begins', 's', 0.0, 1e6),
     _P('rise_time', 0.1, 'ramp time of the step manoeuvre (0 = ideal step)', 's', 0.0, 5.0),
-    _P('frequency', 0.7, 'sine-with-dwell frequency (FMVSS 126 S7.5.3: 0.7 Hz)', 'Hz', 0.05, 10.0),
+    _P('frequency', 0.7, 'sine-with-dwell frequency (FMVSS 126 S7.9.1: 0.7 Hz)', 'Hz', 0.05, 10.0),
     _P('dwell', 0.5, 'sine-with-dwell hold at the second peak (FMVSS 126: 500 ms)', 's', 0.0, 10.0),
-    _P('rate_deg_s', 13.5, 'slowly increasing steer rate (FMVSS 126 S7.5.2: 13.5 deg/s)', 'deg/s', 0.1, 1000.0),
+    _P('rate_deg_s', 13.5, 'slowly increasing steer rate (FMVSS 126 S7.6: 13.5 deg/s)', 'deg/s', 0.1, 1000.0),
 )
 
 SPEED_SPECS: tuple[ParamSpec, ...] = (

@@ -1,4 +1,4 @@
-# Scenario "sine_with_dwell": one FMVSS 126 (49 CFR 571.126) S7.5.3 manoeuvre: coasting from
+# Scenario "sine_with_dwell": one FMVSS 126 (49 CFR 571.126) S7.9.1 manoeuvre: coasting from
 # 80 km/h, 0.7 Hz sine with a 500 ms dwell at the second peak. The amplitude here (180 deg of
 # steering-wheel angle) is one run of the series; the full series (1.5 A to 6.5 A or 270 deg,
 # both directions) is run by the evaluation job. Tyres with combined slip, since the test

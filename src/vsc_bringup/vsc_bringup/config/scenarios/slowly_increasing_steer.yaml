@@ -1,4 +1,4 @@
-# Scenario "slowly_increasing_steer": FMVSS 126 S7.5.2 (characterisation): 80 km/h held,
+# Scenario "slowly_increasing_steer": FMVSS 126 S7.6 (characterisation): 80 km/h held,
 # steering-wheel angle rising at 13.5 deg/s, passive car (the test characterises the vehicle).
 /**:
   ros__parameters:
