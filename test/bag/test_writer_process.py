@@ -72,6 +72,35 @@ def test_a_dead_writer_process_is_an_error_for_the_caller(tmp_path):
         w.close()
 
 
+def test_a_writer_process_that_died_unnoticed_fails_the_close(tmp_path):
+    """Killed after a few messages that never filled a batch: nothing was sent into the dead
+    pipe, so only close() can tell; it must not report the lost bag as closed."""
+    w = BagWriterProcess(tmp_path / 'lost', flush_period_s=3600.0)
+    w.add_topic('/vsc/odom', 'nav_msgs/msg/Odometry')
+    for k in range(50):
+        w.write('/vsc/odom', ODOM.encode(0, k, *[1.0] * 13), k)
+    w._proc.kill()
+    w._proc.join(5)
+    with pytest.raises(BagWriteError, match='ended early'):
+        w.close()
+
+
+def test_a_topic_added_twice_keeps_its_index(tmp_path):
+    """As BagWriter: adding a topic again changes nothing, so later topics are filed under
+    their own names (they went under the wrong one), and another type is refused."""
+    from vsc_bringup.bag.writer import BagError
+    with BagWriterProcess(tmp_path / 'twice') as w:
+        for name in ('/a', '/b', '/a', '/c'):
+            w.add_topic(name, 'rosgraph_msgs/msg/Clock')
+        with pytest.raises(BagError, match='already added'):
+            w.add_topic('/a', 'nav_msgs/msg/Odometry')
+        for k in range(3):
+            w.write('/c', CLOCK.encode(0, k), k)
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in read_metadata_yaml(tmp_path / 'twice')['topics_with_message_count']}
+    assert counts == {'/a': 0, '/b': 0, '/c': 3}
+
+
 CHILD = textwrap.dedent('''
     import sys, time
     from vsc_bringup.bag.writer_process import BagWriterProcess

@@ -380,3 +380,30 @@ def test_a_node_process_ends_cleanly_on_sigint(ros_env, name):
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 0, err
     assert 'Traceback' not in err and 'FATAL' not in err, err
+
+
+def test_a_bag_that_fails_to_close_is_reported_and_the_clean_up_goes_on(tmp_path):
+    """The recorder's writer died (killed, out of memory) before the end: the run is not ok,
+    the summary says why, and the recorder is still destroyed."""
+    from vsc_bringup.bag.writer import BagWriteError
+    from vsc_bringup.run import RunResult, _close_recorder
+
+    class DeadRecorder:
+        counts = {'/clock': 7}
+        destroyed = False
+
+        def close(self):
+            raise BagWriteError('bag x failed and is incomplete: the bag writer process ended '
+                                'early (exit code -9)')
+
+        def source_time_span(self, topic):
+            return None
+
+        def destroy_node(self):
+            self.destroyed = True
+
+    result, rec = RunResult(bag=tmp_path, completed=True), DeadRecorder()
+    _close_recorder(rec, result)
+    assert rec.destroyed and not result.bag_closed and not result.ok
+    assert result.counts == {'/clock': 7}
+    assert 'NOT CLOSED' in result.summary() and 'ended early' in result.summary()

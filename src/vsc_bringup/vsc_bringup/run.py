@@ -100,6 +100,8 @@ class RunResult:
     #: ``--processes``: nodes (controller, allocator) that exited while the plant ran, with
     #: their exit status (negative: the signal that killed them)
     node_exits: dict[str, int] = field(default_factory=dict)
+    #: why the bag could not be closed (its writer process died, the disk filled), if so
+    bag_error: str = ''
 
     @property
     def ok(self) -> bool:
@@ -117,7 +119,8 @@ class RunResult:
             f'simulated in {self.wall_time:.2f} s wall ({rt:.2f}x real time; the loop alone, '
             f'first to last state: {self.loop_wall_time:.2f} s, {self.real_time_factor:.2f}x), '
             f'{self.periods} control periods, {self.misses} missed lockstep answers',
-            f"bag {'closed' if self.bag_closed else 'NOT CLOSED'}: {self.bag}",
+            f"bag {'closed' if self.bag_closed else 'NOT CLOSED'}: {self.bag}"
+            + (f' ({self.bag_error})' if self.bag_error else ''),
         ]
         if self.mode == 'realtime':
             lines.insert(1, f'real time: {self.late_answers} late answers, {self.skipped_ticks} '
@@ -238,14 +241,26 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         pass
     finally:
         if recorder is not None:
-            result.counts = recorder.close()
-            result.bag_closed = recorder.closed
-            result.loop_wall_time = _loop_wall_time(recorder)
-            recorder.destroy_node()
+            _close_recorder(recorder, result)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=context)
     return result
+
+
+def _close_recorder(recorder, result: RunResult) -> None:
+    """Close the bag into ``result`` and destroy the recorder. A bag that failed (its writer
+    process died, the disk filled) is reported as not closed, with the reason, and the run's
+    clean-up goes on."""
+    from vsc_bringup.bag.writer import BagError
+    try:
+        result.counts = recorder.close()
+        result.bag_closed = True
+    except BagError as err:
+        result.counts = dict(recorder.counts)
+        result.bag_error = str(err)
+    result.loop_wall_time = _loop_wall_time(recorder)
+    recorder.destroy_node()
 
 
 def build_nodes(context, nodes: list, *, expected_subscribers: int | None = None) -> None:
@@ -436,10 +451,7 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
             except subprocess.TimeoutExpired:
                 p.kill()
         if recorder is not None:
-            result.counts = recorder.close()
-            result.bag_closed = recorder.closed
-            result.loop_wall_time = _loop_wall_time(recorder)
-            recorder.destroy_node()
+            _close_recorder(recorder, result)
         rclpy.try_shutdown(context=context)
     if recorder is not None:
         result.sim_time, result.periods = simulated_span(recorder.end_messages(itf.CLOCK),

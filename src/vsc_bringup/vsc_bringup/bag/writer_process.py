@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from . import schema
-from .writer import BagFolderError, BagWriteError, BagWriter, qos_yaml
+from .writer import BagError, BagFolderError, BagWriteError, BagWriter, qos_yaml
 
 _FRAME = struct.Struct('<HqI')       # topic index, log time [ns], data length
 _BATCH = b'B'
@@ -113,7 +113,8 @@ def _child_main(conn: Any, path: str, kwargs: dict[str, Any],
                 if command == 'add_topic':
                     name, type_name, qos, extra = args
                     writer.add_topic(name, type_name, qos, **extra)
-                    topics.append(name)
+                    if name not in topics:            # added again: the same index
+                        topics.append(name)
                     result = None
                 elif command == 'add_metadata':
                     result = writer.add_metadata(*args)
@@ -153,6 +154,7 @@ class BagWriterProcess:
         self._batch_bytes = batch_bytes
         self._buf = bytearray(_BATCH)
         self._index: dict[str, int] = {}
+        self._types: dict[str, str] = {}
         self._counts: dict[str, int] = {}
         self._count = 0
         self._flushed = 0
@@ -232,12 +234,17 @@ class BagWriterProcess:
         """As ``BagWriter.add_topic``; the QoS text, the definition and the type hash are made
         here, so the child needs neither rclpy nor the message packages."""
         full = schema.normalize_type(type_name)
+        if name in self._types:              # as BagWriter: once per name, the same type
+            if self._types[name] != full:
+                raise BagError(f'topic {name} already added with type {self._types[name]}')
+            return
         self._command('add_topic', name, full, qos if isinstance(qos, str) else qos_yaml(qos),
                       {'definition': definition if definition is not None
                        else schema.message_definition(full),
                        'type_hash': type_hash if type_hash is not None
                        else schema.type_hash(full)})
         self._index[name] = len(self._index)
+        self._types[name] = full
         self._counts[name] = 0
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -284,6 +291,10 @@ class BagWriterProcess:
             if self._proc.is_alive():
                 counts, count, flushed = self._command('close')
                 self._counts, self._count, self._flushed = dict(counts), count, flushed
+            elif self._failure is None:          # died unnoticed: killed, out of memory
+                self._failure = (f'the bag writer process ended early (exit code '
+                                 f'{self._proc.exitcode}); what it was handed since its last '
+                                 'flush is lost')
         finally:
             self._closed = True
             self._conn.close()
