@@ -129,6 +129,19 @@ def test_header_stamp_big_endian_and_rejections():
     assert header_stamp_ns(b'\x00\x01\x00\x00' + struct.pack('<iI', -1, 0)) is None
 
 
+def test_header_stamp_of_xcdr2():
+    """XCDR2 as Fast DDS writes it (DDS-XTypes 1.3 ids): plain CDR2 0x0006 / 0x0007 with the
+    stamp after the encapsulation header, delimited CDR2 0x0008 / 0x0009 after a 4-byte
+    DHEADER; the XTypes 1.2 values 0x0010 / 0x0011 are no encapsulation anyone writes."""
+    le, be = struct.pack('<iI', 7, 5), struct.pack('>iI', 7, 5)
+    assert header_stamp_ns(b'\x00\x07\x00\x00' + le) == 7_000_000_005
+    assert header_stamp_ns(b'\x00\x06\x00\x00' + be) == 7_000_000_005
+    assert header_stamp_ns(b'\x00\x09\x00\x00' + struct.pack('<I', 24) + le) == 7_000_000_005
+    assert header_stamp_ns(b'\x00\x08\x00\x00' + struct.pack('>I', 24) + be) == 7_000_000_005
+    assert header_stamp_ns(b'\x00\x09\x00\x00' + struct.pack('<I', 24) + le[:4]) is None
+    assert header_stamp_ns(b'\x00\x11\x00\x00' + le) is None
+
+
 # ------------------------------------------------------------------- metadata.yaml
 
 def test_metadata_yaml_is_rosbag2_v9(bag):
