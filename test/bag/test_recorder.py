@@ -224,6 +224,38 @@ def test_unstamped_or_malformed_messages_use_the_recorder_clock(ros_context, tmp
     assert len(times) == 3 and all(before <= t <= after for t in times)
 
 
+def test_an_unstamped_message_after_stamped_ones_takes_the_last_stamp(ros_context, tmp_path):
+    """Once a stamped message is recorded, an unstamped one is filed at the last stamp, on the
+    bag's (simulation) time axis; the recorder's wall clock would make a bag that starts at
+    0 s decades long."""
+    topics = {'/test/text': 'std_msgs/msg/String', interface.ODOM: 'nav_msgs/msg/Odometry'}
+    executor = make_executor(ros_context)
+    recorder = Recorder(topics, bag_dir=tmp_path / 'run', context=ros_context)
+    feeder = rclpy.create_node('feeder', context=ros_context)
+    text = feeder.create_publisher(String, '/test/text', STREAM_QOS)
+    odom = feeder.create_publisher(message_class('nav_msgs/msg/Odometry'), interface.ODOM,
+                                   STREAM_QOS)
+    executor.add_node(recorder)
+    executor.add_node(feeder)
+    try:
+        spin_until(executor, lambda: text.get_subscription_count() and
+                   odom.get_subscription_count(), 20.0, 'the recorder to match')
+        msg, t = stamped('nav_msgs/msg/Odometry', 3)
+        odom.publish(msg)
+        spin_until(executor, lambda: recorder.message_count == 1, 20.0, 'the odometry')
+        text.publish(String(data='abc'))
+        spin_until(executor, lambda: recorder.message_count == 2, 20.0, 'the text')
+        recorder.close()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        feeder.destroy_node()
+    assert recorder.fallback_counts == {'/test/text': 1, interface.ODOM: 0}
+    with open(tmp_path / 'run' / 'run_0.mcap', 'rb') as stream:
+        times = [(c.topic, m.log_time) for _s, c, m in make_reader(stream).iter_messages()]
+    assert sorted(times) == [('/test/text', t), (interface.ODOM, t)]
+
+
 def test_recorder_refuses_a_used_folder(ros_context, tmp_path):
     (tmp_path / 'run').mkdir()
     (tmp_path / 'run' / 'old_0.mcap').write_bytes(b'')

@@ -20,9 +20,11 @@ uint32 ``nanosec`` right after the 4-byte encapsulation header. The bag's time a
 the simulation's, the same for a run played at any speed, and a message is filed at the time
 it describes rather than when DDS delivered it. When the bytes are too short or the
 encapsulation is not recognised, or for a topic whose type does not start with a stamp
-(:func:`vsc_bringup.bag.schema.starts_with_stamp`), the recorder's own clock (``get_clock()``:
-wall time, or ``/clock`` with ``use_sim_time``, read when the message is taken, at most a poll
-period after it arrived) is used instead and counted in :attr:`Recorder.fallback_counts`.
+(:func:`vsc_bringup.bag.schema.starts_with_stamp`), the stamp of the message recorded last is
+used instead (the bag's time axis stays one; its own clock, wall time unless
+``use_sim_time``, would put a simulation's bag 56 years long), or before any stamped message
+the recorder's own clock (``get_clock()``, read when the message is taken); such messages are
+counted in :attr:`Recorder.fallback_counts`.
 The publish time stored is the same stamp. (Taking a message also gives its DDS source
 timestamp, but that is wall time, and the bag's time axis is the simulation's. The recorder
 keeps those of each topic's first and last message: :meth:`Recorder.source_time_span`; and
@@ -159,6 +161,7 @@ class Recorder(Node):
             raise
         self.bag_dir = self._writer.path
         self.fallback_counts: dict[str, int] = {name: 0 for name in self._topics}
+        self._last_stamp: list[int | None] = [None]
         self._closed = False
         try:
             for name, type_name in self._topics.items():
@@ -205,18 +208,23 @@ class Recorder(Node):
         write = self._writer.write
         now = self.get_clock().now
         fallbacks = self.fallback_counts
+        last = self._last_stamp            # [the stamp recorded last], shared by the topics
+
+        def fallback() -> int:
+            fallbacks[topic] += 1
+            return last[0] if last[0] is not None else max(now().nanoseconds, 0)
 
         if not starts_with_stamp(self._topics[topic]):
             def on_unstamped(data: bytes) -> None:
-                fallbacks[topic] += 1
-                write(topic, data, max(now().nanoseconds, 0))
+                write(topic, data, fallback())
             return on_unstamped
 
         def on_message(data: bytes) -> None:
             stamp = header_stamp_ns(data)
             if stamp is None:
-                stamp = max(now().nanoseconds, 0)
-                fallbacks[topic] += 1
+                stamp = fallback()
+            else:
+                last[0] = stamp
             write(topic, data, stamp)
 
         return on_message
