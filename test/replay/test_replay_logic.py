@@ -60,10 +60,16 @@ def test_no_profile_gives_the_stack_default():
         ('reliable', 'volatile', 10)
 
 
-def test_mixed_offers_follow_the_weaker_policy():
+def test_mixed_offers_get_the_offer_that_serves_every_subscriber():
+    """As rosbag2's player: publishers that offered differently are replayed with its
+    default offer, reliable and volatile. A reliable publisher serves the best-effort
+    subscribers of the best-effort original too; a best-effort one would not serve the
+    reliable subscribers of the reliable original."""
     q = map_qos([profile(durability='transient_local'),
                  profile(reliability='best_effort', durability='volatile')])
-    assert (q.reliability, q.durability) == ('best_effort', 'volatile')
+    assert (q.reliability, q.durability) == ('reliable', 'volatile')
+    q = map_qos([profile(reliability='best_effort'), profile(reliability='best_effort')])
+    assert q.reliability == 'best_effort'
     q = map_qos([profile(durability='transient_local', history='keep_last', depth=3),
                  profile(durability='transient_local', history='keep_last', depth=7)])
     assert (q.durability, q.depth) == ('transient_local', 7)

@@ -166,11 +166,13 @@ def map_qos(profiles: Any) -> QosSpec:
 
     ``profiles`` is anything :func:`vsc_bringup.bag.writer.qos_profiles` reads: the channel
     metadata's YAML text, metadata.yaml's list of mappings, or None. Rules (those of
-    rosbag2's player, plus a real depth):
+    rosbag2's player, ``Rosbag2QoS::adapt_offer_to_recorded_offers``: the recorded offer when
+    all publishers offered alike, else its default publisher offer; plus a real depth):
 
     - no profile: reliable, volatile, keep-last :data:`DEFAULT_DEPTH`;
-    - reliability ``best_effort`` if any publisher offered it, else ``reliable`` (also for
-      ``unknown``/``system_default``/``best_available``);
+    - reliability ``best_effort`` only if every publisher offered it, else ``reliable`` (also
+      for ``unknown``/``system_default``/``best_available``): a reliable publisher serves
+      reliable and best-effort subscribers alike, a best-effort one only the latter;
     - durability ``transient_local`` only if every publisher offered it, else ``volatile``;
     - history ``keep_all`` only if every publisher offered it; otherwise keep-last with the
       largest recorded depth, or :data:`DEFAULT_DEPTH` when that is 0 (history ``unknown``,
@@ -181,7 +183,7 @@ def map_qos(profiles: Any) -> QosSpec:
     offers = qos_profiles(profiles)
     if not offers:
         return QosSpec()
-    reliability = ('best_effort' if any(o['reliability'] == 'best_effort' for o in offers)
+    reliability = ('best_effort' if all(o['reliability'] == 'best_effort' for o in offers)
                    else 'reliable')
     durability = ('transient_local' if all(o['durability'] == 'transient_local'
                                            for o in offers) else 'volatile')
