@@ -180,6 +180,22 @@ def test_lateness_summary():
     assert lateness_summary([]) == {}
 
 
+def test_the_lateness_log_keeps_the_newest_values_and_the_maximum_of_all():
+    """--loop runs for hours: the log holds a ring of the newest values (median, p99) and the
+    maximum of every value; its memory does not grow with the messages."""
+    from vsc_bringup.replay import LatenessLog
+    log = LatenessLog(kept=100)
+    log.add(5.0)                                         # an early stall
+    for i in range(1, 1001):
+        log.add(0.001 * (i % 100))
+    assert len(log.values) == 100 and log.count == 1001
+    s = log.summary()
+    assert s['max'] == 5.0
+    assert sorted(log.values) == pytest.approx([0.001 * k for k in range(100)])
+    assert s['median'] == pytest.approx(0.0495)
+    assert LatenessLog().summary() == {}
+
+
 # ------------------------------------------------------------------------- type hashes
 
 def test_type_hash_mismatch_is_a_warning_naming_the_topic():

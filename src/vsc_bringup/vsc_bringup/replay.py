@@ -375,13 +375,40 @@ def release_offsets(log_times_ns: Sequence[int], rate: float) -> list[float]:
     return [(t - t0) * scale for t in log_times_ns]
 
 
-def lateness_summary(lateness_s: Sequence[float]) -> dict[str, float]:
-    """Median, 99th percentile and maximum of publish lateness [s] (empty: {})."""
+def lateness_summary(lateness_s: Sequence[float], largest: float | None = None
+                     ) -> dict[str, float]:
+    """Median, 99th percentile and maximum of publish lateness [s] (empty: {}); ``largest``,
+    when given, is the maximum (of more samples than ``lateness_s`` holds)."""
     if not lateness_s:
         return {}
     ordered = sorted(lateness_s)
     p99 = ordered[min(len(ordered) - 1, math.ceil(0.99 * len(ordered)) - 1)]
-    return {'median': statistics.median(ordered), 'p99': p99, 'max': ordered[-1]}
+    top = ordered[-1] if largest is None else max(largest, ordered[-1])
+    return {'median': statistics.median(ordered), 'p99': p99, 'max': top}
+
+
+class LatenessLog:
+    """Publish lateness [s] in bounded memory: the newest ``kept`` values (a ring; 2^20, 8 MiB,
+    about two minutes of the stack's bags at 9,000 messages/s) for the median and p99, and the
+    maximum of all, so that ``--loop`` can run for hours."""
+
+    def __init__(self, kept: int = 1 << 20) -> None:
+        self.kept = kept
+        self.values = array('d')
+        self.count = 0
+        self.largest = -math.inf
+
+    def add(self, late: float) -> None:
+        if late > self.largest:
+            self.largest = late
+        if len(self.values) < self.kept:
+            self.values.append(late)
+        else:
+            self.values[self.count % self.kept] = late
+        self.count += 1
+
+    def summary(self) -> dict[str, float]:
+        return lateness_summary(self.values, self.largest if self.count else None)
 
 
 # ============================================================================ type hashes
@@ -952,7 +979,7 @@ def play(schedule: BagSchedule, context: Any, *, rate: float = 1.0, loop: bool =
     running = _running(context, stop)
     node = Node('vsc_replay', context=context, start_parameter_services=False)
     published: dict[str, int] = {t: 0 for t in schedule.topics}
-    lateness = array('d')
+    lateness = LatenessLog()
     passes, completed, start = 0, False, time.monotonic()
     unmatched: list[str] = []
     try:
@@ -977,7 +1004,7 @@ def play(schedule: BagSchedule, context: Any, *, rate: float = 1.0, loop: bool =
                     due = t_pass + offsets[i]
                     if due > time.monotonic() and not _sleep_until(due, running):
                         break
-                    lateness.append(time.monotonic() - due)
+                    lateness.add(time.monotonic() - due)
                 publishers[topic].publish(data)
                 published[topic] += 1
             else:
@@ -1008,7 +1035,7 @@ def play(schedule: BagSchedule, context: Any, *, rate: float = 1.0, loop: bool =
     finally:
         node.destroy_node()
     return PlayStats(published, passes, wall, schedule.span_s, rate,
-                     lateness_summary(lateness), completed, unmatched)
+                     lateness.summary(), completed, unmatched)
 
 
 # --------------------------------------------------------------------------- regression
