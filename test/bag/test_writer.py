@@ -442,3 +442,20 @@ def test_pure_modules_do_not_import_rclpy():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == 'False'
+
+
+def test_a_bag_split_over_several_files_is_refused_not_read_in_part(tmp_path):
+    """metadata.yaml naming two files (a recording split by size): the readers read one file,
+    so the bag is refused by name rather than read up to the end of its first file; one
+    file's own path reads that part."""
+    from vsc_bringup.bag.reader import SplitBagError, mcap_path
+    bag = tmp_path / 'split'
+    bag.mkdir()
+    meta = {'rosbag2_bagfile_information': {
+        'version': 9, 'relative_file_paths': ['split_0.mcap', 'split_1.mcap']}}
+    (bag / 'metadata.yaml').write_text(yaml.safe_dump(meta))
+    for name in ('split_0.mcap', 'split_1.mcap'):
+        (bag / name).write_bytes(b'')
+    with pytest.raises(SplitBagError, match='split over 2 files'):
+        mcap_path(bag)
+    assert mcap_path(bag / 'split_1.mcap') == bag / 'split_1.mcap'

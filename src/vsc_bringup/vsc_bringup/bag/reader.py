@@ -25,9 +25,14 @@ __all__ = ['mcap_path', 'read_metadata_yaml', 'read_with_rosbags', 'read_with_mc
 Messages = dict[str, list[tuple[int, Any]]]
 
 
+class SplitBagError(OSError):
+    """A bag split over several files (``ros2 bag record --max-bag-size``): the readers here
+    read one file, and would otherwise silently read only the first."""
+
+
 def mcap_path(bag: Path | str) -> Path:
     """The MCAP file of a bag: the path itself if a file, else the file metadata.yaml names
-    (or the only ``*.mcap`` in the folder)."""
+    (or the only ``*.mcap`` in the folder); :class:`SplitBagError` if it names several."""
     bag = Path(bag)
     if bag.is_file():
         return bag
@@ -35,6 +40,10 @@ def mcap_path(bag: Path | str) -> Path:
     if meta.is_file():
         info = read_metadata_yaml(bag)
         files = info.get('relative_file_paths') or []
+        if len(files) > 1:
+            raise SplitBagError(f'{bag}: split over {len(files)} files ({", ".join(files)}); '
+                                'only single-file bags are read here (give one file\'s path '
+                                'to read that part)')
         if files:
             return bag / Path(files[0]).name
     found = sorted(bag.glob('*.mcap'))
