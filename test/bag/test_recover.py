@@ -125,3 +125,29 @@ def test_cli_info_and_recover(intact, tmp_path, capsys):
     assert 'recovered' in capsys.readouterr().out
     assert cli.main(['info', str(tmp_path / 'fixed')]) == 0
     assert cli.main(['recover', str(cut), '--out', str(tmp_path / 'fixed')]) == 1  # not empty
+
+
+def test_a_service_event_topic_is_recovered_not_taken_for_a_cut(tmp_path):
+    """rosbag2 records service introspection as pkg/srv/Name_Event: a complete file with such
+    a topic is recovered whole (its type name stopped recovery there, as if the file were
+    cut, and recovery still ended well)."""
+    from mcap.writer import Writer
+    src = tmp_path / 'svc'
+    src.mkdir()
+    with open(src / 'svc_0.mcap', 'wb') as f:
+        w = Writer(f)
+        w.start(profile='ros2')
+        clock = w.register_schema('rosgraph_msgs/msg/Clock', 'ros2msg',
+                                  b'builtin_interfaces/Time clock\n')
+        event = w.register_schema('example_interfaces/srv/AddTwoInts_Event', 'ros2msg',
+                                  b'uint8 x\n')
+        meta = {'offered_qos_profiles': '', 'topic_type_hash': ''}
+        c1 = w.register_channel('/clock', 'cdr', clock, meta)
+        c2 = w.register_channel('/add/_service_event', 'cdr', event, meta)
+        for k in range(100):
+            w.add_message(c1, k, b'\x00\x01\x00\x00' + bytes(8), k)
+            w.add_message(c2, k, b'\x00\x01\x00\x00\x01', k)
+        w.finish()
+    report = recover(src, tmp_path / 'out')
+    assert report.complete and report.stopped is None, report.summary()
+    assert report.counts == {'/clock': 100, '/add/_service_event': 100}

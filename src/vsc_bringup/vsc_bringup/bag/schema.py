@@ -23,13 +23,16 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ['SchemaError', 'normalize_type', 'split_type', 'share_dir', 'message_definition',
+__all__ = ['SchemaError', 'normalize_type', 'normalize_recorded_type', 'split_type', 'share_dir', 'message_definition',
            'type_hash', 'starts_with_stamp', 'SEPARATOR']
 
 #: The separator line rosbag2 writes before each dependency's definition.
 SEPARATOR = '=' * 80
 
 _TYPE_RE = re.compile(r'^([A-Za-z0-9_]+)/(?:msg/)?([A-Za-z0-9_]+)$')
+# Any interface a bag may record: messages, and the srv / action event and feedback types that
+# rosbag2 records (service introspection: pkg/srv/Name_Event).
+_ANY_TYPE_RE = re.compile(r'^[A-Za-z0-9_]+/(?:msg|srv|action)/[A-Za-z0-9_]+$')
 # A field type at the start of a line, optionally an array, followed by whitespace.
 _FIELD_RE = re.compile(r'(?:^|\n)\s*([A-Za-z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
@@ -38,6 +41,14 @@ _PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', '
 
 class SchemaError(LookupError):
     """A message type could not be found or understood."""
+
+
+def normalize_recorded_type(type_name: str) -> str:
+    """A recorded type name as a bag stores it: ``pkg/msg|srv|action/Name`` as is (a copied
+    bag brings its definitions), ``pkg/Name`` as ``pkg/msg/Name``; SchemaError otherwise."""
+    if _ANY_TYPE_RE.match(type_name):
+        return type_name
+    return normalize_type(type_name)
 
 
 def split_type(type_name: str) -> tuple[str, str]:

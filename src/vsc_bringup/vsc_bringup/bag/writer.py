@@ -438,7 +438,9 @@ class BagWriter:
         :param schema_encoding: encoding of ``definition`` (``ros2msg``; ``ros2idl`` when
             copying a bag that has IDL schemas).
         """
-        full_type = schema.normalize_type(type_name)
+        # a definition given (a bag copied or recovered) may be of any recorded interface
+        full_type = (schema.normalize_type(type_name) if definition is None
+                     else schema.normalize_recorded_type(type_name))
         text = definition if definition is not None else schema.message_definition(full_type)
         digest = type_hash if type_hash is not None else schema.type_hash(full_type)
         qos_text = qos if isinstance(qos, str) else qos_yaml(qos)
