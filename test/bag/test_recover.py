@@ -106,6 +106,8 @@ def test_recovered_bag_keeps_qos_hash_and_definitions(intact, tmp_path):
     info = meta['rosbag2_bagfile_information']
     assert info['message_count'] == report.messages
     assert info['relative_file_paths'] == ['run_recovered_0.mcap']
+    # the cut-off rosbag2 record (written at close) is gone: the version comes from vsc_run's
+    assert info['custom_data'] == {'vsc_version': 'test 1.0'}
     assert sum(len(v) for v in read_with_mcap(report.bag_dir).values()) == report.messages
 
 

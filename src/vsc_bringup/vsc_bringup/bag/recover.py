@@ -10,7 +10,8 @@ keeps every schema, channel (with its QoS and type-hash metadata), message (log 
 time) and metadata record up to the first record that is cut off or corrupt, and writes them
 with :class:`.writer.BagWriter` into a new bag folder: MCAP with summary, indexes and footer,
 plus ``metadata.yaml``. The ``rosbag2`` metadata record is regenerated (its ``custom_data`` is
-carried over when the source had one). The source is never modified.
+carried over when the source had one; without it, a recorder killed before closing, the
+stack's version is taken from the ``vsc_run`` record). The source is never modified.
 
 A complete file may be recovered too: that is a plain copy, with ``complete=True``.
 """
@@ -26,7 +27,7 @@ from mcap.exceptions import EndOfFile
 from mcap.records import Channel, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from .writer import BagError, BagWriter
+from .writer import RUN_METADATA_NAME, BagError, BagWriter
 
 __all__ = ['RecoveryReport', 'recover', 'default_output', 'source_file']
 
@@ -106,6 +107,8 @@ def recover(source: Path | str, out_dir: Path | str | None = None, *,
     schemas: dict[int, Schema] = {}
     topics: dict[int, str] = {}
     custom_data: dict[str, str] = {}
+    run_version: str | None = None
+    saw_rosbag2 = False
 
     with BagWriter(out, **kwargs) as writer, open(path, 'rb') as stream:
         reader = StreamReader(stream, validate_crcs=True)
@@ -147,9 +150,12 @@ def recover(source: Path | str, out_dir: Path | str | None = None, *,
                 elif isinstance(record, Metadata):
                     if record.name == 'rosbag2':
                         custom_data.update(_custom_data(record.metadata))
+                        saw_rosbag2 = True
                         continue
                     writer.add_metadata(record.name, record.metadata)
                     report.metadata.append(record.name)
+                    if record.name == RUN_METADATA_NAME and record.metadata.get('version'):
+                        run_version = record.metadata['version']
                 elif isinstance(record, (DataEnd, Footer)):
                     report.complete = True
                     break
@@ -157,6 +163,10 @@ def recover(source: Path | str, out_dir: Path | str | None = None, *,
             raise  # our own write failing, or the source unreadable: not a cut-off file
         except Exception as err:  # noqa: BLE001 - any cut or corrupt record ends the data
             report.stopped = _describe(err)
+        # a recorder killed before closing never wrote its rosbag2 record: the stack's version
+        # is also in the vsc_run record
+        if not saw_rosbag2 and run_version is not None:
+            custom_data['vsc_version'] = run_version
         for key, value in custom_data.items():
             writer.set_custom_data(key, value)
     return report
