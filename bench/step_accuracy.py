@@ -42,7 +42,7 @@ def yaw_rates(dt: float, model: str, manoeuvre: str = 'paper_step',
               vehicle_overrides: dict | None = None, every: float = 0.01) -> list[float]:
     """Yaw rate every ``every`` seconds of ``manoeuvre`` stepped at ``dt``."""
     steer, speed, brake, seconds = MANOEUVRES[manoeuvre]
-    # at 2 ms RK4 is unstable in the wheel spin below 3.17 m/s, so PlantSim refuses the
+    # at 2 ms RK4 is unstable in the wheel spin below 3.27 m/s, so PlantSim refuses the
     # default 3 m/s slip floor there; these runs never come below 60 km/h
     floor = 3.5 if dt > 1.5e-3 else 3.0
     sim = PlantSim(load_preset('sedan', **(vehicle_overrides or {})),

@@ -130,15 +130,15 @@ def test_header_stamp_big_endian_and_rejections():
 
 
 def test_header_stamp_of_xcdr2():
-    """XCDR2 as Fast DDS writes it (DDS-XTypes 1.3 ids): plain CDR2 0x0006 / 0x0007 with the
-    stamp after the encapsulation header, delimited CDR2 0x0008 / 0x0009 after a 4-byte
-    DHEADER; the XTypes 1.2 values 0x0010 / 0x0011 are no encapsulation anyone writes."""
+    """Plain XCDR2 with the DDS-XTypes 1.3 ids (0x0006 / 0x0007): the stamp right after the
+    encapsulation header. Delimited XCDR2 (0x0008 / 0x0009) nests a DHEADER per appendable
+    struct, so no fixed offset holds: a Clock with DHEADERs on both structs must fall back,
+    not read a length as seconds. The XTypes 1.2 values 0x0010 / 0x0011 nobody writes."""
     le, be = struct.pack('<iI', 7, 5), struct.pack('>iI', 7, 5)
     assert header_stamp_ns(b'\x00\x07\x00\x00' + le) == 7_000_000_005
     assert header_stamp_ns(b'\x00\x06\x00\x00' + be) == 7_000_000_005
-    assert header_stamp_ns(b'\x00\x09\x00\x00' + struct.pack('<I', 24) + le) == 7_000_000_005
-    assert header_stamp_ns(b'\x00\x08\x00\x00' + struct.pack('>I', 24) + be) == 7_000_000_005
-    assert header_stamp_ns(b'\x00\x09\x00\x00' + struct.pack('<I', 24) + le[:4]) is None
+    nested = struct.pack('<II', 12, 8) + le                  # Clock{ DHEADER Time{ DHEADER ...
+    assert header_stamp_ns(b'\x00\x09\x00\x00' + nested) is None
     assert header_stamp_ns(b'\x00\x11\x00\x00' + le) is None
 
 

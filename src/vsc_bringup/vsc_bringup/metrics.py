@@ -30,7 +30,7 @@ and a keyword argument lets a caller make another.
 
 Sources: the section numbers are those of the current 571.126 text (eCFR / Cornell LII); the
 procedure itself was also checked against GB/T 30677-2014 (English translation), which is
-derived from UN GTR No. 8 as FMVSS 126 is and states the same steps (in its section 7.10).
+derived from UN GTR No. 8 as FMVSS 126 is and states the same steps.
 Only the rule's wording was used, never its sentences.
 
 Units: SI and radians in and out, except where a name says ``_deg`` (FMVSS amplitudes and A are

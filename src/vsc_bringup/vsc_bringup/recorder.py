@@ -170,7 +170,8 @@ class Recorder(Node):
                 'node': self.get_fully_qualified_name(), 'bag_dir': str(self.bag_dir),
                 'topics': dict(self._topics), 'chunk_size': chunk_size,
                 'flush_period_s': flush_period_s, 'writer': writer,
-                'log_time': 'header stamp (CDR), recorder clock as fallback'}
+                'log_time': 'header stamp (CDR); else the last stamp recorded, or the '
+                            'recorder clock before any'}
             self.store_parameters(parameters_to_store or {})
         except BaseException:
             self._writer.close()
@@ -308,7 +309,7 @@ class Recorder(Node):
         """One line per topic: count (and fallback stamps, if any)."""
         lines = [f'bag {self.bag_dir}: {self.message_count} messages']
         for name, count in self.counts.items():
-            extra = (f' ({self.fallback_counts[name]} stamped by the recorder clock)'
+            extra = (f' ({self.fallback_counts[name]} without a stamp of their own)'
                      if self.fallback_counts.get(name) else '')
             lines.append(f'  {name}: {count}{extra}')
         return '\n'.join(lines)

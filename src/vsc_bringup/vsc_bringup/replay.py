@@ -165,9 +165,12 @@ def map_qos(profiles: Any) -> QosSpec:
     """The QoS to replay a topic with, from the offered profiles the bag recorded.
 
     ``profiles`` is anything :func:`vsc_bringup.bag.writer.qos_profiles` reads: the channel
-    metadata's YAML text, metadata.yaml's list of mappings, or None. Rules (those of
-    rosbag2's player, ``Rosbag2QoS::adapt_offer_to_recorded_offers``: the recorded offer when
-    all publishers offered alike, else its default publisher offer; plus a real depth):
+    metadata's YAML text, metadata.yaml's list of mappings, or None. Rules, per policy, the
+    offer that serves every subscriber of the recorded publishers (rosbag2's player,
+    ``Rosbag2QoS::adapt_offer_to_recorded_offers``, takes the recorded offer when all
+    publishers offered alike and else its default, reliable and volatile; the two differ only
+    for publishers that were all best effort with mixed durability: best effort here,
+    reliable there, and either serves their subscribers), plus a real depth:
 
     - no profile: reliable, volatile, keep-last :data:`DEFAULT_DEPTH`;
     - reliability ``best_effort`` only if every publisher offered it, else ``reliable`` (also

@@ -362,7 +362,7 @@ class VehicleModel:
 
         the tyre pulling each wheel back to free rolling and the body along with them; the
         rate is the largest eigenvalue of that matrix (the four wheels in phase: about
-        C r_e^2 / (I_w v_floor) plus 6 % for the sedan). C is the slip stiffness dFx/dkappa
+        C r_e^2 / (I_w v_floor) plus 3 % for the sedan). C is the slip stiffness dFx/dkappa
         (``slip_stiffness_*`` for the linear Fx, the Magic Formula's BCD_x at the static load
         for combined slip). Above the floor the rates are smaller by v_floor / |v_x|. Explicit
         integrators have a limit on rate x dt (:class:`PlantSim`).

@@ -84,22 +84,22 @@ class BagWriteError(BagError):
 
 # --------------------------------------------------------------------------- header stamps
 
-# Encapsulation ids (first two bytes of a serialized message; the next two are options), with
-# the offset of the first member. Plain CDR (XCDR1) and plain CDR2 (XCDR2, final types): the
-# first member follows the 4-byte encapsulation header, so a Header's stamp is at offset 4;
-# delimited CDR2 (appendable types) puts a 4-byte DHEADER first, offset 8. The CDR2 ids are
-# those of DDS-XTypes 1.3 (Table 60) that Fast DDS writes (Fast-CDR's PLAIN_CDR2 = 0x6,
-# DELIMIT_CDR2 = 0x8, the low bit little-endian); 0x0010 / 0x0011, the values XTypes 1.2
-# printed, no vendor writes.
+# Encapsulation ids (first two bytes of a serialized message; the next two are options).
+# Plain CDR (XCDR1) and plain CDR2 (XCDR2, final types): the first member follows the 4-byte
+# encapsulation header with no delimiter, so a Header's stamp is at offsets 4 and 8. The CDR2
+# ids are those of DDS-XTypes 1.3 (Table 60; Fast-CDR's PLAIN_CDR2 = 0x6, the low bit
+# little-endian); 0x0010 / 0x0011, the values XTypes 1.2 printed, no vendor writes. rmw_fastrtps
+# serializes ROS messages as CDR_LE whatever the profile, so these are for other writers.
+# Delimited CDR2 (0x0008 / 0x0009) is left out on purpose: every appendable struct, the nested
+# Header and Time included, carries its own DHEADER, so the offset of the stamp depends on the
+# type's nesting; such messages fall back (and are counted) rather than get a wrong stamp.
 _STAMP_LE = struct.Struct('<iI')
 _STAMP_BE = struct.Struct('>iI')
-_ENCAPSULATIONS: dict[bytes, tuple[struct.Struct, int]] = {
-    b'\x00\x00': (_STAMP_BE, 4),   # CDR_BE
-    b'\x00\x01': (_STAMP_LE, 4),   # CDR_LE (what ROS 2 / Fast DDS writes by default)
-    b'\x00\x06': (_STAMP_BE, 4),   # CDR2_BE (plain)
-    b'\x00\x07': (_STAMP_LE, 4),   # CDR2_LE
-    b'\x00\x08': (_STAMP_BE, 8),   # D_CDR2_BE (delimited: DHEADER first)
-    b'\x00\x09': (_STAMP_LE, 8),   # D_CDR2_LE
+_ENCAPSULATIONS: dict[bytes, struct.Struct] = {
+    b'\x00\x00': _STAMP_BE,   # CDR_BE
+    b'\x00\x01': _STAMP_LE,   # CDR_LE (what ROS 2 / Fast DDS writes)
+    b'\x00\x06': _STAMP_BE,   # CDR2_BE (plain)
+    b'\x00\x07': _STAMP_LE,   # CDR2_LE
 }
 
 
@@ -118,13 +118,12 @@ def header_stamp_ns(data: bytes) -> int | None:
     the values cannot be a stamp (negative seconds, nanoseconds >= 1e9); the caller then falls
     back to its own clock.
     """
-    encapsulation = _ENCAPSULATIONS.get(bytes(data[:2]))
-    if encapsulation is None:
+    if len(data) < 12:
         return None
-    layout, offset = encapsulation
-    if len(data) < offset + 8:
+    layout = _ENCAPSULATIONS.get(bytes(data[:2]))
+    if layout is None:
         return None
-    sec, nanosec = layout.unpack_from(data, offset)
+    sec, nanosec = layout.unpack_from(data, 4)
     if sec < 0 or nanosec >= _NS:
         return None
     return sec * _NS + nanosec

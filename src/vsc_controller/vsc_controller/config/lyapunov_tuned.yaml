@@ -1,6 +1,7 @@
-# Lyapunov adaptive controller tuned for the loop this stack runs: 1 kHz, one sample of
-# transport delay (plant -> controller -> allocator -> plant). D22 = 1e5 keeps the sampled
-# yaw-error loop at a damping ratio >= 0.5 with up to 10 ms of unmodelled actuator/slip lag;
+# Lyapunov adaptive controller tuned for the loop this stack runs: 1 kHz, designed for one
+# sample of transport delay (plant -> controller -> allocator -> plant), the worse case (none
+# in lockstep; one for a late answer in real time). D22 = 1e5 keeps the sampled yaw-error
+# loop at a damping ratio >= 0.5 with up to 10 ms of unmodelled actuator/slip lag;
 # Gamma = 1e8 is a decade below the gain at which a 2-DOF study with saturating tyres first
 # failed; projection keeps each estimate in [0, 2.5e5] N/rad; friction cap on. How these
 # were chosen: python -m vsc_controller.tuning (module docstring). To be retuned on the
