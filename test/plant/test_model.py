@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from vsc_plant.driver import SteerInput
@@ -341,6 +342,10 @@ def test_the_wheel_spin_rate_is_the_closed_form_and_rk4s_limit_is_refused():
     one = max(car.slip_stiffness_front, car.slip_stiffness_rear) \
         * car.rolling_radius ** 2 / car.wheel_inertia / 3.0
     assert one < rate < one + 4.0 * car.slip_stiffness_front / car.mass / 3.0
+    c = np.array([car.slip_stiffness_front] * 2 + [car.slip_stiffness_rear] * 2) / 3.0
+    matrix = np.diag(c * car.rolling_radius ** 2 / car.wheel_inertia) + np.outer(np.ones(4), c) \
+        / car.mass                                         # s_dot = -matrix s, as eigvals say
+    assert rate == pytest.approx(max(np.linalg.eigvals(matrix).real), rel=1e-12)
     dt_limit = 2.785 / rate
     with pytest.raises(ParameterError, match=r"'dt'.*'min_slip_speed'.*raise min_slip_speed"):
         make_sim(dt=1.02 * dt_limit)

@@ -366,15 +366,29 @@ class VehicleModel:
         (``slip_stiffness_*`` for the linear Fx, the Magic Formula's BCD_x at the static load
         for combined slip). Above the floor the rates are smaller by v_floor / |v_x|. Explicit
         integrators have a limit on rate x dt (:class:`PlantSim`).
+
+        The matrix is diag(d) + 1 w^T (d_i = C_i r_e^2 / (I_w v_floor), w_i = C_i / (m v_floor)),
+        so its largest eigenvalue is the root of 1 + sum_i w_i / (d_i - rate) = 0 above max(d),
+        found here by bisection: no LAPACK call, whose BLAS threads would be started in every
+        plant process for this one number.
         """
-        import numpy as np
         if self.combined and self.options.tyre_model == 'mf94':
             stiffness = [t.slip_stiffness(fz) for t, fz in zip(self.mf_tyres, self.fz_static)]
         else:
             stiffness = list(self.c_sigma)
-        c = np.array(stiffness) / self.v_floor
-        rates = np.diag(c * self.re * self.re * self.inv_Iw) + np.outer(np.ones(4), c) / self.m
-        return float(max(np.linalg.eigvals(rates).real))
+        d = [c * self.re * self.re * self.inv_Iw / self.v_floor for c in stiffness]
+        w = [c / (self.m * self.v_floor) for c in stiffness]
+        # the secular function rises from -inf just above max(d) to >= 0 at max(d) + sum(w)
+        lo, hi = max(d), max(d) + sum(w)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if not lo < mid < hi:
+                break
+            if 1.0 + sum(wi / (di - mid) for di, wi in zip(d, w)) < 0.0:
+                lo = mid
+            else:
+                hi = mid
+        return hi
 
     def replace_tyres(self, tyres: Sequence, slip_stiffness: Sequence[float] | None = None) -> None:
         """Use other tyre objects (same interface as :class:`LinearTyre`), e.g. for checks of
