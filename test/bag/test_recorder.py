@@ -194,7 +194,11 @@ def test_messages_wait_for_a_poll_and_close_records_the_rest(ros_context, tmp_pa
     assert [value('nav_msgs/msg/Odometry', m) for _, m in got] == [float(i) for i in range(8)]
 
 
-def test_unstamped_or_malformed_messages_use_the_recorder_clock(ros_context, tmp_path):
+def record_text_and_odometry(ros_context, tmp_path, publish
+                             ) -> tuple[list[tuple[str, int]], dict[str, int]]:
+    """A recorder of a std_msgs/String topic and the odometry; ``publish(spin, text, odom)``
+    publishes (``spin(n, what)`` waits until n messages are recorded). Returns the recorded
+    (topic, log time) pairs in file order and the fallback counts; the recorder is closed."""
     topics = {'/test/text': 'std_msgs/msg/String', interface.ODOM: 'nav_msgs/msg/Odometry'}
     executor = make_executor(ros_context)
     recorder = Recorder(topics, bag_dir=tmp_path / 'run', context=ros_context)
@@ -204,55 +208,52 @@ def test_unstamped_or_malformed_messages_use_the_recorder_clock(ros_context, tmp
                                    STREAM_QOS)
     executor.add_node(recorder)
     executor.add_node(feeder)
-    before = time.time_ns()
+
+    def spin(n: int, what: str) -> None:
+        spin_until(executor, lambda: recorder.message_count == n, 20.0, what)
+
     try:
         spin_until(executor, lambda: text.get_subscription_count() and
                    odom.get_subscription_count(), 20.0, 'the recorder to match')
-        text.publish(String(data='abc'))          # bytes 4..12 would read as 4 s + 6.5 ms
-        odom.publish(b'\x00\x03\x00\x00' + bytes(16))   # PL_CDR_LE: not a plain stamp
-        odom.publish(b'\x00\x01\x00\x00\x01')          # too short
-        spin_until(executor, lambda: recorder.message_count == 3, 20.0, 'three messages')
+        publish(spin, text, odom)
         recorder.close()
     finally:
         executor.shutdown(timeout_sec=1.0)
         recorder.destroy_node()
         feeder.destroy_node()
-    after = time.time_ns()
-    assert recorder.fallback_counts == {'/test/text': 1, interface.ODOM: 2}
     with open(tmp_path / 'run' / 'run_0.mcap', 'rb') as stream:
-        times = [m.log_time for _s, _c, m in make_reader(stream).iter_messages()]
-    assert len(times) == 3 and all(before <= t <= after for t in times)
+        times = [(c.topic, m.log_time) for _s, c, m in make_reader(stream).iter_messages()]
+    return times, recorder.fallback_counts
+
+
+def test_unstamped_or_malformed_messages_use_the_recorder_clock(ros_context, tmp_path):
+    def publish(spin, text, odom):
+        text.publish(String(data='abc'))          # bytes 4..12 would read as 4 s + 6.5 ms
+        odom.publish(b'\x00\x03\x00\x00' + bytes(16))   # PL_CDR_LE: not a plain stamp
+        odom.publish(b'\x00\x01\x00\x00\x01')          # too short
+        spin(3, 'three messages')
+
+    before = time.time_ns()
+    times, fallbacks = record_text_and_odometry(ros_context, tmp_path, publish)
+    after = time.time_ns()
+    assert fallbacks == {'/test/text': 1, interface.ODOM: 2}
+    assert len(times) == 3 and all(before <= t <= after for _topic, t in times)
 
 
 def test_an_unstamped_message_after_stamped_ones_takes_the_last_stamp(ros_context, tmp_path):
     """Once a stamped message is recorded, an unstamped one is filed at the last stamp, on the
     bag's (simulation) time axis; the recorder's wall clock would make a bag that starts at
     0 s decades long."""
-    topics = {'/test/text': 'std_msgs/msg/String', interface.ODOM: 'nav_msgs/msg/Odometry'}
-    executor = make_executor(ros_context)
-    recorder = Recorder(topics, bag_dir=tmp_path / 'run', context=ros_context)
-    feeder = rclpy.create_node('feeder', context=ros_context)
-    text = feeder.create_publisher(String, '/test/text', STREAM_QOS)
-    odom = feeder.create_publisher(message_class('nav_msgs/msg/Odometry'), interface.ODOM,
-                                   STREAM_QOS)
-    executor.add_node(recorder)
-    executor.add_node(feeder)
-    try:
-        spin_until(executor, lambda: text.get_subscription_count() and
-                   odom.get_subscription_count(), 20.0, 'the recorder to match')
-        msg, t = stamped('nav_msgs/msg/Odometry', 3)
+    msg, t = stamped('nav_msgs/msg/Odometry', 3)
+
+    def publish(spin, text, odom):
         odom.publish(msg)
-        spin_until(executor, lambda: recorder.message_count == 1, 20.0, 'the odometry')
+        spin(1, 'the odometry')
         text.publish(String(data='abc'))
-        spin_until(executor, lambda: recorder.message_count == 2, 20.0, 'the text')
-        recorder.close()
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        recorder.destroy_node()
-        feeder.destroy_node()
-    assert recorder.fallback_counts == {'/test/text': 1, interface.ODOM: 0}
-    with open(tmp_path / 'run' / 'run_0.mcap', 'rb') as stream:
-        times = [(c.topic, m.log_time) for _s, c, m in make_reader(stream).iter_messages()]
+        spin(2, 'the text')
+
+    times, fallbacks = record_text_and_odometry(ros_context, tmp_path, publish)
+    assert fallbacks == {'/test/text': 1, interface.ODOM: 0}
     assert sorted(times) == [('/test/text', t), (interface.ODOM, t)]
 
 
