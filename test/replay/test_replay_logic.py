@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -374,3 +375,44 @@ def test_sigterm_and_sigint_set_the_stop_event_and_handlers_come_back():
             os.kill(os.getpid(), sig)          # delivered before kill() returns to Python
             assert stop.is_set()
         assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_stamp_answered_twice_with_another_value_is_a_conflict():
+    """The plant and the allocator act on the later of two answers to one stamp; the
+    comparison keeps the first, so a second one of another value must fail the regression
+    (it passed with max_abs 0), while a repeat of the same value is only a duplicate."""
+    from vsc_bringup.replay import RegressionResult, add_samples
+    header = _ns(stamp=_ns(sec=1, nanosec=0))
+
+    def wrench(ur):
+        return _ns(header=header, wrench=_ns(force=_ns(x=0.0, y=0.0, z=0.0),
+                                             torque=_ns(x=0.0, y=0.0, z=ur)))
+    got = {}
+    assert add_samples(got, '/vsc/controller/wrench', wrench(100.0)) == (0, 0)
+    assert add_samples(got, '/vsc/controller/wrench', wrench(100.0)) == (2, 0)
+    assert add_samples(got, '/vsc/controller/wrench', wrench(-5000.0)) == (2, 1)
+    assert got['wrench.torque.z'] == {1_000_000_000: 100.0}
+    same = compare_series(got, {k: dict(v) for k, v in got.items()})
+    assert same.ok
+
+    def result(conflicts):
+        return RegressionResult(bag=Path('b'), comparison=same, steps=1, answered=1,
+                                timeouts=0, wall_s=0.0, changes=[],
+                                diagnostics={'conflicting duplicate answers': conflicts})
+    assert result(0).ok and not result(1).ok and result(1).exit_code == 1
+
+
+@pytest.mark.parametrize('flag', ['--tolerance', '--rel-tolerance'])
+@pytest.mark.parametrize('value', ['nan', 'inf', '-1e-9'])
+def test_a_tolerance_that_passes_anything_or_nothing_is_refused(flag, value, capsys):
+    """NaN or infinity would pass any difference (d > nan is False), a negative value fail
+    identical outputs: refused by the parser, as --signal-tolerance's value is."""
+    from vsc_bringup.replay import build_parser
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(['bag', '--regression', flag, value])
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(['bag', '--regression', '--signal-tolerance', f'ur={value}'])
+    assert 'tolerance' in capsys.readouterr().err
+    # and compare_series itself counts a NaN bound as exceeded
+    rec = {'x': series([1.0])}
+    assert not compare_series(rec, {'x': series([2.0])}, tolerance=math.nan).ok

@@ -513,18 +513,22 @@ def extract_signals(topic: str, msg: Any) -> dict[str, float]:
     return out
 
 
-def add_samples(series: SeriesSet, topic: str, msg: Any) -> int:
-    """Add one message's signals at its stamp; returns how many were duplicates (kept out:
-    the first value of a stamp stays)."""
+def add_samples(series: SeriesSet, topic: str, msg: Any) -> tuple[int, int]:
+    """Add one message's signals at its stamp; returns (duplicates, conflicts): signals whose
+    stamp already had a value (kept out: the first value of a stamp stays), and those of them
+    with another value (NaN equal to NaN), which a regression must not pass over: the plant
+    and the allocator act on the later message."""
     t = stamp_ns(msg)
-    duplicates = 0
+    duplicates = conflicts = 0
     for name, value in extract_signals(topic, msg).items():
         values = series.setdefault(name, {})
         if t in values:
             duplicates += 1
+            if _difference(values[t], value) != 0.0:
+                conflicts += 1
         else:
             values[t] = value
-    return duplicates
+    return duplicates, conflicts
 
 
 def recorded_series(bag: Path | str, topics: Sequence[str] = ANSWER_TOPICS) -> SeriesSet:
@@ -648,8 +652,8 @@ def compare_series(recorded: Mapping[str, Mapping[int, float]],
                 rel = d / abs(b)
             if rel > max_rel:
                 max_rel, rel_at = rel, t
-            if d > atol + rel_tolerance * (abs(b) if math.isfinite(b) else 0.0):
-                violations += 1
+            if not d <= atol + rel_tolerance * (abs(b) if math.isfinite(b) else 0.0):
+                violations += 1                # also when the bound is NaN
         rows.append(SignalDiff(
             signal=name, compared=compared, max_abs=max_abs, max_abs_stamp=abs_at,
             max_rel=max_rel, max_rel_stamp=rel_at, violations=violations,
@@ -1059,7 +1063,10 @@ class RegressionResult:
 
     @property
     def ok(self) -> bool:
-        return self.comparison.ok and not self.stopped_early
+        """Every signal within tolerance, the run not stopped early, and no stamp answered
+        twice with different values."""
+        return (self.comparison.ok and not self.stopped_early
+                and not self.diagnostics.get('conflicting duplicate answers'))
 
     @property
     def exit_code(self) -> int:
@@ -1105,6 +1112,7 @@ class _Collector:
         self.series: SeriesSet = {}
         self.seen: dict[int, set[str]] = {}
         self.duplicates = 0
+        self.conflicts = 0
         self._waiting: tuple[int, Any] | None = None
 
     def expect(self, stamp: int) -> Any:
@@ -1116,7 +1124,9 @@ class _Collector:
 
     def callback(self, topic: str) -> Callable[[Any], None]:
         def on_message(msg: Any) -> None:
-            self.duplicates += add_samples(self.series, topic, msg)
+            duplicates, conflicts = add_samples(self.series, topic, msg)
+            self.duplicates += duplicates
+            self.conflicts += conflicts
             t = stamp_ns(msg)
             seen = self.seen.setdefault(t, set())
             seen.add(topic)
@@ -1328,6 +1338,7 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
             ex.spin_once(timeout_sec=0.01)
         diagnostics = _node_diagnostics(controller, allocator)
         diagnostics['duplicate answers'] = collector.duplicates
+        diagnostics['conflicting duplicate answers'] = collector.conflicts
         ex.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         stopped_early = True
@@ -1363,14 +1374,22 @@ _ANSWER_TYPES = {
 
 # =================================================================================== CLI
 
+def _tolerance(text: str) -> float:
+    """A tolerance: a finite number >= 0 (NaN or infinity would pass any difference)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'{text!r}: a tolerance is a finite number >= 0')
+    return value
+
+
 def _signal_tolerance(text: str) -> tuple[str, float]:
     name, sep, value = text.partition('=')
-    try:
-        if not sep:
-            raise ValueError
-        return name.strip(), float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r}: expected SIGNAL=TOLERANCE') from None
+    if not sep:
+        raise argparse.ArgumentTypeError(f'{text!r}: expected SIGNAL=TOLERANCE')
+    return name.strip(), _tolerance(value)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -1401,9 +1420,9 @@ def build_parser() -> argparse.ArgumentParser:
     reg.add_argument('--regression', action='store_true',
                      help="replay the plant's topics into a live controller and allocator "
                      'and compare their outputs with the bag')
-    reg.add_argument('--tolerance', type=float, default=1e-9,
+    reg.add_argument('--tolerance', type=_tolerance, default=1e-9,
                      help='absolute tolerance per sample (default 1e-9)')
-    reg.add_argument('--rel-tolerance', type=float, default=0.0,
+    reg.add_argument('--rel-tolerance', type=_tolerance, default=0.0,
                      help='relative tolerance per sample, added to the absolute one')
     reg.add_argument('--signal-tolerance', action='append', type=_signal_tolerance,
                      default=[], metavar='SIGNAL=TOL', help='absolute tolerance of one signal')
