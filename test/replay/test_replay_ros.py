@@ -391,3 +391,24 @@ def test_regression_layers_a_parameter_file_under_the_overrides(bag, tmp_path, d
     status, cap = run_main([bag, '--regression', '--domain-id', domain_id,
                             '-p', 'lyapunov.no_such_gain:=1'], capfd)
     assert status == 2 and 'lyapunov.no_such_gain' in cap.err
+
+
+def test_regression_names_a_stored_parameter_no_node_declares_now(
+        bag, tmp_path, domain_id, capfd, monkeypatch):
+    """A parameter renamed since the recording: its stored value cannot be applied, so the
+    report must not say "parameters: the bag's own" (it did, and ran with the default)."""
+    real = replay.read_run_parameters
+
+    def renamed(path):
+        stored = real(path)
+        stored['controller']['lyapunov.d_yaw'] = stored['controller'].pop('lyapunov.d_r')
+        return stored
+    monkeypatch.setattr(replay, 'read_run_parameters', renamed)
+    report = tmp_path / 'r.json'
+    status, cap = run_main([bag, '--regression', '--domain-id', domain_id, '--json', report],
+                           capfd)
+    result = json.loads(report.read_text())
+    assert any(c.startswith('controller:lyapunov.d_yaw = 100000.0 stored, not applied')
+               for c in result['changes']), result['changes']
+    assert 'declared by no node now' in cap.err
+    assert "parameters: the bag's own" not in cap.out

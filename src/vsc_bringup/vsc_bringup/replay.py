@@ -1268,6 +1268,15 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
                  for k in f.get(sec, {})}))
             if ignored:
                 _warn(f"parameter file entries no node declares (ignored): {', '.join(ignored)}")
+            if use_bag_parameters:
+                # a parameter renamed or removed since the bag was recorded: its stored value
+                # cannot be applied, so the run is not with "the bag's own" parameters
+                lost = _check_names(node, node_name, sorted(stored[node_name]))
+                if lost:
+                    _warn(f"stored in the bag but declared by no node now (not applied): "
+                          f"{', '.join(lost)}")
+                    changes += [f'{name} = {stored[node_name][name.split(":", 1)[1]]!r} '
+                                'stored, not applied (no such parameter now)' for name in lost]
 
         driver = Node('vsc_replay', context=context, start_parameter_services=False)
         nodes.append(driver)
