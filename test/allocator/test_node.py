@@ -39,6 +39,17 @@ def stamp(t: float) -> Time:
     return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))
 
 
+def odometry(t: float, u: float = U, r: float = R,
+             frames: tuple[str, str] = (interface.ODOM_FRAME, interface.BASE_FRAME)) -> Odometry:
+    """The plant's odometry at ``t``: forward speed u, yaw rate r, in ``frames``."""
+    od = Odometry()
+    od.header.stamp = stamp(t)
+    od.header.frame_id, od.child_frame_id = frames
+    od.twist.twist.linear.x = u
+    od.twist.twist.angular.z = r
+    return od
+
+
 class Harness:
     """A test node with publishers for the allocator's inputs and recorders of its outputs."""
 
@@ -95,11 +106,7 @@ class Harness:
         js.position = [steer, steer, 0.0, 0.0, 0.0, 0.0]
         js.velocity = [0.0, 0.0] + [float(w) for w in omegas]
         self.joints.publish(js)
-        od = Odometry()
-        od.header.stamp = stamp(t)
-        od.twist.twist.linear.x = u
-        od.twist.twist.angular.z = r
-        self.odom.publish(od)
+        self.odom.publish(odometry(t, u, r))
 
     def send_wrench(self, t: float, ur: float, uv: float = 0.0,
                     frame: str = interface.BASE_FRAME) -> None:
@@ -248,13 +255,11 @@ def test_bad_joint_states_and_odometry_are_rejected_and_the_last_good_state_kept
     h.send_state(4.001, names=['steer_fl', 'steer_fr', 'wheel_fl', 'wheel_fr', 'wheel_rl',
                                'wheel_xx'])
     h.send_state(4.002, omegas=[float('nan'), 1.0, 1.0, 1.0])
-    od = Odometry()
-    od.header.stamp = stamp(4.002)
-    od.twist.twist.linear.x = U
-    od.twist.twist.angular.z = float('nan')
-    h.odom.publish(od)
+    h.odom.publish(odometry(4.002, r=float('nan')))
+    # odometry in other frames: its twist is not the car's in base_link
+    h.odom.publish(odometry(4.002, frames=('map', 'gps_antenna')))
     assert h.spin_until(lambda: h.alloc.rejected['joint_states'] == 2
-                        and h.alloc.rejected['odom'] == 1)
+                        and h.alloc.rejected['odom'] == 2)
     # Still answered from the good state of t = 4.0 (left turn, oversteer -> FR).
     h.send_wrench(4.003, -1500.0)
     torque, _ = h.answer(4.003)
@@ -402,10 +407,7 @@ def test_a_new_run_needs_a_whole_state_and_its_wrench_waits_for_it(harness) -> N
     h = harness
     answered_first_state(h, 4.0)
     for t in (0.2, 9.0):                           # half states, one old and one new
-        od = Odometry()
-        od.header.stamp = stamp(t)
-        od.twist.twist.linear.x = U
-        h.odom.publish(od)
+        h.odom.publish(odometry(t, r=0.0))
     h.spin_for(0.2)
     h.send_state(4.001)                            # the first run goes on
     h.send_wrench(4.001, -1500.0)

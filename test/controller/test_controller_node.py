@@ -198,6 +198,10 @@ def test_synchroniser_fires_once_per_complete_stamp(harness):
     stamps = [m.header.stamp.nanosec for m in harness.got['wrench']]
     assert stamps == [1_000_000]
     assert harness.ctl.dropped == {'late': 1, 'incomplete': 1}
+    # and on /diagnostics, as faults: a dropped state costs a lockstep plant its timeout
+    counters = harness.ctl.diagnostics._counters()
+    assert (counters['late'], counters['incomplete']) == (1, 1)
+    assert {'late', 'incomplete'} <= set(harness.ctl.diagnostics._faults)
 
 
 def test_stamp_sync_unit():
@@ -311,6 +315,7 @@ def test_passive_node_publishes_the_reference(harness):
     ({'pi__kp': -5.0, 'controller__type': 'pi'}, 'pi.kp'),
     ({'lyapunov__cf_min': 3e5, 'lyapunov__cf_max': 1e5}, 'lyapunov.cf_min'),
     ({'controller__state_timeout': 0.0}, 'controller.state_timeout'),
+    ({'controller__state_timeout': 1e-9}, 'controller.state_timeout'),   # a 0 ns watchdog
     ({'vehicle__mass': -3.0}, 'vehicle.mass'),
 ])
 def test_bad_parameters_raise_at_construction(ros_context, params, name):

@@ -407,3 +407,32 @@ def test_a_bag_that_fails_to_close_is_reported_and_the_clean_up_goes_on(tmp_path
     assert rec.destroyed and not result.bag_closed and not result.ok
     assert result.counts == {'/clock': 7}
     assert 'NOT CLOSED' in result.summary() and 'ended early' in result.summary()
+
+
+def test_a_node_program_says_why_it_ended(ros_env, monkeypatch, domain_id, capsys):
+    """main_for, the body of every node's program: 1 when the node ended with an error (its
+    done Future False, as the plant's after a non-finite state; it exited 0), and 2 with the
+    parameter named when rclpy itself refuses one (it raised a traceback, status 1)."""
+    import subprocess
+
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.task import Future
+
+    from vsc_bringup.run import _executable
+    from vsc_plant.ros_common import main_for
+
+    class Failed(Node):
+        def __init__(self):
+            super().__init__('failed_node')
+            self.done = Future()
+            self.done.set_result(False)
+
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    assert main_for(Failed, args=['failed_node']) == 1
+    assert not rclpy.ok()
+    proc = subprocess.run(_executable('controller') + ['--ros-args', '-p', 'use_sim_time:=1'],
+                          env=ros_env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert 'use_sim_time' in proc.stderr and 'Traceback' not in proc.stderr

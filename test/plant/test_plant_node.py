@@ -170,14 +170,17 @@ def test_bad_brake_messages_are_refused_not_applied(ros_context):
         for names, effort in ((list(itf.WHEELS), [math.nan, 0.0, 0.0, 0.0]),
                               (['wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_xx'], [1.0] * 4),
                               (list(itf.WHEELS)[:3], [1.0] * 3),
-                              (list(itf.WHEELS), [1.0] * 3)):
+                              (list(itf.WHEELS), [1.0] * 3),
+                              # a wheel twice (the last would have won): refused, as the
+                              # allocator refuses it
+                              (list(itf.WHEELS) + ['wheel_fl'], [100.0, 0.0, 0.0, 0.0, 900.0])):
             assert plant._parse_brake(names, tuple(effort)) is None
-        assert plant.rejected == 4
+        assert plant.rejected == 5
         ok = plant._parse_brake(list(reversed(itf.WHEELS)), (4.0, 3.0, 2.0, 1.0))
         assert ok == (1.0, 2.0, 3.0, 4.0)                 # matched by name, not by position
         plant._awaiting = 0
         plant._on_brake(serialize_message(JointState(name=list(itf.WHEELS), effort=[1.0] * 4))[:-12])
-        assert plant.rejected == 5                        # malformed bytes: refused, counted
+        assert plant.rejected == 6                        # malformed bytes: refused, counted
         assert plant._newest == (0.0, 0.0, 0.0, 0.0)
         assert plant.sim.set_brake((-5.0, 1e9, 0.0, 0.0)) == (0.0, 2500.0, 0.0, 0.0)
     finally:

@@ -260,9 +260,13 @@ class AllocatorNode(Node):
     # ---- inputs ---------------------------------------------------------------------------
     def _on_odom(self, data: bytes) -> None:
         try:
-            stamp, _, _, twist = wire.decode_odometry(data)
+            stamp, frame, child, twist = wire.decode_odometry(data)
         except wire.WireError as err:
             self._reject('odom', f'malformed: {err}')
+            return
+        if (frame, child) != (interface.ODOM_FRAME, interface.BASE_FRAME):
+            self._reject('odom', f"frames {frame!r} -> {child!r} (expected 'odom' -> "
+                                 "'base_link')")
             return
         u, v, _, _, _, r = twist
         if not _finite(u, v, r):

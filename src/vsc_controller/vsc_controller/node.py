@@ -110,8 +110,8 @@ def node_specs() -> tuple[ParamSpec, ...]:
                   choices=PRESET_NAMES),
         MIN_SPEED_SPEC,
         ParamSpec('state_timeout', 0.05, 'a state older than this (node clock minus stamp), or'
-                  ' a gap between stamps longer than this, is stale', 's', 0.0, 10.0,
-                  lo_open=True),
+                  ' a gap between stamps longer than this, is stale; at least a control period'
+                  ' (1 ms here), its watchdog checks every half of it', 's', 1e-3, 10.0),
         ParamSpec('mu', 0.9, 'tyre-road friction coefficient used by the friction cap (fixed'
                   ' estimate; dry asphalt)', '', 0.05, 2.0),
     )
@@ -205,8 +205,10 @@ class ControllerNode(Node):
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
                        'bad_output': 0, 'timeout': 0, 'new_run': 0}
         self.diagnostics = DiagnosticsReporter(
-            self, 'inputs', lambda: dict(self.counts),
-            faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout'))
+            self, 'inputs',
+            lambda: {**self.counts, 'late': self._sync.late, 'incomplete': self._sync.incomplete},
+            faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout', 'late',
+                    'incomplete'))
 
         self._pub_wrench = self.create_publisher(WrenchStamped, interface.WRENCH, STREAM_QOS)
         self._pub_ref = self.create_publisher(TwistStamped, interface.REFERENCE, STREAM_QOS)

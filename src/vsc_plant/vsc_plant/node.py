@@ -275,6 +275,8 @@ class PlantNode(Node):
                 reason = f'{len(names)} names but {len(effort)} efforts'
             elif set(names) - set(itf.WHEELS):
                 reason = f'unknown wheel name(s) {sorted(set(names) - set(itf.WHEELS))}'
+            elif len(set(names)) != len(names):
+                reason = 'a wheel named twice'
             elif len(set(names)) != len(itf.WHEELS):
                 reason = f'missing wheel(s) {sorted(set(itf.WHEELS) - set(names))}'
             elif not all(math.isfinite(e) for e in effort):
@@ -355,7 +357,7 @@ class PlantNode(Node):
             self.sim.advance(self.steps_per_period)
         except FloatingPointError as err:
             self.get_logger().error(str(err))
-            self._finish()
+            self._finish(ok=False)
             return False
         self.k += 1
         return True
@@ -489,7 +491,9 @@ class PlantNode(Node):
             self.get_logger().info(f'brake torque resumed at t = {self.sim.t:.3f} s')
         self.sim.set_brake(self._newest)
 
-    def _finish(self) -> None:
+    def _finish(self, ok: bool = True) -> None:
+        """End the run: ``done`` gets ``ok`` (False: the state became non-finite; the node's
+        process then exits with status 1)."""
         if not self.done.done():
             self._timer.cancel()
             lat = sorted(self.latencies)
@@ -502,7 +506,7 @@ class PlantNode(Node):
                 f'finished at t = {self.sim.t:.3f} s after {self.k} control periods '
                 f'({self.misses} missed answers, {self.rejected} refused brake messages{timing}'
                 f'{realtime})')
-            self.done.set_result(True)
+            self.done.set_result(ok)
 
 
 def vehicle_name(node: Node) -> str:

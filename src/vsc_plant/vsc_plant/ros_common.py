@@ -371,7 +371,9 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
              executor_kind: str | None = None) -> int:
     """Run one node as a program: the body of each package's console script.
 
-    Exit status: 0 after a normal end or a signal, 2 when a parameter was refused. A name
+    Exit status: 0 after a normal end or a signal, 1 when the node ended with an error (its
+    ``done`` Future holds False: the plant's state became non-finite), 2 when a parameter was
+    refused (by the node, or by rclpy itself, e.g. a number for ``use_sim_time``). A name
     the node does not declare is logged as a warning (:func:`warn_undeclared`), unless
     :data:`NAMES_CHECKED_ENV` says the caller has checked the names.
     The node may expose ``done`` (a Future) to end by itself, e.g. after ``duration``.
@@ -396,7 +398,11 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
         executor.add_node(node)
         with StopOnSignals(on_signal=getattr(node, 'request_stop', None)) as stop:
             spin_until_done(executor, getattr(node, 'done', None), should_stop=stop)
-    except ParameterError as err:
+        done = getattr(node, 'done', None)
+        if done is not None and done.done() and done.result() is False:
+            status = 1                      # the node ended with an error (logged)
+    except (ParameterError, ParameterException) as err:
+        # ours, and rclpy's own (e.g. use_sim_time given a number): named, status 2
         print(f'[{node_class.__name__}] {err}', file=sys.stderr)
         status = 2
     except (KeyboardInterrupt, ExternalShutdownException):
