@@ -152,9 +152,14 @@ def answered_first_state(h: Harness, t: float, ur: float = -1500.0) -> None:
 
 
 def trip_watchdog(h: Harness, t: float) -> None:
-    """The clock at ``t``, past the watchdog timeout: it trips (no wrench came)."""
+    """The clock at ``t``, past the watchdog timeout: it trips (no wrench came), and
+    /diagnostics says WARN for as long as it stays tripped, not only when it tripped."""
+    from diagnostic_msgs.msg import DiagnosticStatus
     h.set_clock(t)
     assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+    first, again = h.alloc.diagnostics.status(), h.alloc.diagnostics.status()
+    assert 'watchdog_trips' in first.message
+    assert again.level == DiagnosticStatus.WARN and 'watchdog tripped' in again.message
 
 
 def fr_torque(ur: float) -> float:

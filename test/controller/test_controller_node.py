@@ -408,11 +408,18 @@ def test_watchdog_zeroes_the_output_when_complete_states_stop(harness):
     assert h.spin_until(lambda: len(h.got['wrench']) >= 3, 5.0)
     assert h.got['wrench'][-1].wrench.torque.z == 0.0
     assert h.ctl.counts['timeout'] == 1
+    # /diagnostics says WARN for as long as the outage lasts, not only when it began
+    from diagnostic_msgs.msg import DiagnosticStatus
+    first, again = h.ctl.diagnostics.status(), h.ctl.diagnostics.status()
+    assert 'new faults: timeout' in first.message
+    assert first.level == again.level == DiagnosticStatus.WARN
+    assert again.message == 'no complete state: zero wrench'
     n = len(h.got['wrench'])
     h.send(1.2)                              # a complete state again
     assert h.spin_until(lambda: len(h.got['wrench']) > n, 5.0)
     assert h.got['wrench'][-1].wrench.torque.z != 0.0
     assert _ns(h.got['wrench'][-1]) == 1_200_000_000
+    assert 'no complete state' not in h.ctl.diagnostics.status().message   # it is over
 
 
 # ---- run-time parameter changes ------------------------------------------------------------

@@ -209,7 +209,9 @@ class AllocatorNode(Node):
                      'watchdog_trips': self.watchdog_trips, 'new_runs': self.new_runs,
                      **{f'refused_{k}': v for k, v in self.rejected.items()}},
             faults=('unmatched_stamps', 'watchdog_trips', 'refused_wrench',
-                    'refused_joint_states', 'refused_odom'))
+                    'refused_joint_states', 'refused_odom'),
+            active=lambda: ('watchdog tripped: zero brake torque' if self._watch.tripped
+                            else None))
         # A wrench waits for the state of its stamp at most PENDING_WAIT of wall time (a state
         # that was refused or lost will not come, and in lockstep sim time stands still).
         self._pending_wall = 0.0

@@ -208,7 +208,8 @@ class ControllerNode(Node):
             self, 'inputs',
             lambda: {**self.counts, 'late': self._sync.late, 'incomplete': self._sync.incomplete},
             faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout', 'late',
-                    'incomplete'))
+                    'incomplete'),
+            active=lambda: ('no complete state: zero wrench' if self._watch.tripped else None))
 
         self._pub_wrench = self.create_publisher(WrenchStamped, interface.WRENCH, STREAM_QOS)
         self._pub_ref = self.create_publisher(TwistStamped, interface.REFERENCE, STREAM_QOS)

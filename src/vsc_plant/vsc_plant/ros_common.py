@@ -437,14 +437,16 @@ class DiagnosticsReporter:
 
     Once per ``period_s`` of wall time: one DiagnosticStatus named ``<node>: <what>`` with
     every counter as a key/value pair. Level WARN when a fault counter (any name in
-    ``faults``) grew since the last report, else OK. ``stamp_ns`` gives the header stamp
+    ``faults``) grew since the last report, or while ``active`` names a fault that is still
+    going on (a tripped watchdog: its counter grows once per outage), else OK. ``stamp_ns`` gives the header stamp
     (default: the node's clock, i.e. simulation time for nodes that use it). The ROS
     convention (REP-107's diagnostics pipeline reads this topic); recorded with every run.
     """
 
     def __init__(self, node: Node, what: str, counters: Callable[[], dict[str, Any]],
                  faults: Sequence[str], *, period_s: float = 1.0,
-                 stamp_ns: Callable[[], int] | None = None) -> None:
+                 stamp_ns: Callable[[], int] | None = None,
+                 active: Callable[[], str | None] | None = None) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
@@ -454,6 +456,7 @@ class DiagnosticsReporter:
         self._name = f'{node.get_name()}: {what}'
         self._counters = counters
         self._faults = tuple(faults)
+        self._active = active or (lambda: None)
         self._stamp_ns = stamp_ns or (lambda: node.get_clock().now().nanoseconds)
         self._last: dict[str, Any] = {}
         self._pub = node.create_publisher(DiagnosticArray, interface.DIAGNOSTICS, STREAM_QOS)
@@ -461,16 +464,25 @@ class DiagnosticsReporter:
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        msg = DiagnosticArray(status=[self.status()])
+        ns = self._stamp_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(ns, 0), 1_000_000_000)
+        self._pub.publish(msg)
+
+    def status(self) -> Any:
+        """The DiagnosticStatus of now (counts growth since the last call)."""
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         values = self._counters()
         grew = [k for k in self._faults if values.get(k, 0) > self._last.get(k, 0)]
         self._last = dict(values)
+        ongoing = self._active()
+        parts = ([f"new faults: {', '.join(grew)}"] if grew else []) + \
+            ([ongoing] if ongoing else [])
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if grew else DiagnosticStatus.OK, name=self._name,
-            hardware_id='vsc', message=('new faults: ' + ', '.join(grew)) if grew else 'ok',
+            level=DiagnosticStatus.WARN if parts else DiagnosticStatus.OK, name=self._name,
+            hardware_id='vsc', message='; '.join(parts) or 'ok',
             values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        ns = self._stamp_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(ns, 0), 1_000_000_000)
-        self._pub.publish(msg)
+        return status
