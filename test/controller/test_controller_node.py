@@ -503,3 +503,15 @@ def test_malformed_bytes_are_refused_and_counted(harness):
     assert h.got['wrench'] == []
     h.send(8.0)
     assert h.wait_outputs(1)
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_states_without_a_clock_are_answered_and_said_to_leave_the_checks_off(harness, capfd):
+    """use_sim_time with no /clock (a driver stamping wall time): the node clock stays 0, so
+    the stale check and the watchdog cannot act; the node says so once (it said nothing)."""
+    harness.send(1.0)
+    harness.send(1.001)
+    assert harness.wait_outputs(2)
+    assert harness.ctl.get_clock().now().nanoseconds == 0
+    err = capfd.readouterr().err
+    assert err.count('the node clock is 0') == 1 and 'stale check and the watchdog' in err

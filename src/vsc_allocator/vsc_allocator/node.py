@@ -100,7 +100,7 @@ from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
                                   by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for, starts_new_run)
+                                  main_for, starts_new_run, warn_if_clock_stands)
 
 from vsc_allocator.actuator import ACTUATOR_SPECS, ActuatorParams
 from vsc_allocator.allocation import ALLOCATION_SPECS, AllocationParams, AllocatorCar
@@ -379,7 +379,9 @@ class AllocatorNode(Node):
                                    f"'{interface.BASE_FRAME}'; answering with the last good request")
         elif _finite(ur, uv):
             self._request = (ur, uv)
-            if self._watch.feed(self.get_clock().now().nanoseconds):
+            now_ns = self.get_clock().now().nanoseconds
+            warn_if_clock_stands(self, now_ns, 'the watchdog')
+            if self._watch.feed(now_ns):
                 self.get_logger().info('wrench stream resumed')
         else:
             self._reject('wrench', 'non-finite Ur or Uv; answering with the last good request')

@@ -89,7 +89,7 @@ from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
                                   by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for, starts_new_run)
+                                  main_for, starts_new_run, warn_if_clock_stands)
 
 from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
                                  ControllerOutput, make_controller, registered)
@@ -362,6 +362,7 @@ class ControllerNode(Node):
                                       throttle_duration_sec=5.0)
             return self._refuse(stamp)
         now = self.get_clock().now().nanoseconds
+        warn_if_clock_stands(self, now, 'the stale check and the watchdog')
         if now > 0 and now - key > self._timeout_ns and not new_run:
             self.counts['stale'] += 1
             self.get_logger().warning(f'refused a stale state: stamp {key * 1e-9:.3f} s is '

@@ -432,6 +432,17 @@ def declare_vehicle(node: Node, names: Sequence[str] | None = None) -> 'VehicleP
     return VehicleParams.from_mapping(values)
 
 
+def warn_if_clock_stands(node: Node, now_ns: int, what: str) -> None:
+    """Log once (per node) that messages arrive while the node clock is still 0: with
+    ``use_sim_time`` and no ``/clock`` (a driver stamping wall time, a bag without ``/clock``)
+    the checks on that clock, ``what``, do nothing until a ``/clock`` comes."""
+    if now_ns == 0 and not getattr(node, '_vsc_clock_warned', False):
+        node._vsc_clock_warned = True
+        node.get_logger().warning(
+            f'input arrives but the node clock is 0 (use_sim_time and no /clock yet): {what} '
+            'stay inactive until /clock comes; publish /clock, or -p use_sim_time:=false')
+
+
 class DiagnosticsReporter:
     """Publishes a node's fault counters on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 
