@@ -294,3 +294,21 @@ def test_parameters_of_a_multi_process_run(tmp_path):
 def test_fmvss_loading_decodes_only_what_it_needs(fmvss_bags):
     run = load_run(fmvss_bags['pass'], topics=FMVSS_TOPICS)
     assert '/clock' not in run.counts and run.counts['/vsc/odom'] == T_SWD.size
+
+
+def test_a_controller_that_does_not_adapt_has_no_estimates_in_the_paper_table(tmp_path):
+    """The estimate topic of the PI controller carries zeros by definition: the table shows
+    '—' for its estimates, their settling and V, not 'final Cf^ 0' and 'not within at end'
+    (the same zeros from a Lyapunov run are data and are shown)."""
+    sig = {k: v for k, v in paper_signals(True).items()
+           if k not in ('cf', 'cr', 'V')}                  # zeros, as the PI node publishes
+    steer = dict(maneuver='step', amplitude_deg=80.0, start_time=1.0)
+    runs = {}
+    for ctype in ('pi', 'lyapunov'):
+        path = write_bag(tmp_path / ctype, T_PAPER, sig, controller=True,
+                         params={'plant': plant_params(**steer),
+                                 'controller': {'controller.type': ctype}})
+        runs[ctype] = report.paper_metrics(load_run(path))
+    pi, lyap = runs['pi'], runs['lyapunov']
+    assert (pi.cf_final, pi.cr_final, pi.cf_settle_s, pi.lyapunov) == (None, None, None, None)
+    assert lyap.cf_final == 0.0 and lyap.cf_settle_s is not None

@@ -153,13 +153,23 @@ def _is_controlled(run: RunSignals) -> bool | None:
     return bool(np.nanmax(np.abs(run.Ur)) > 0.0) if np.isfinite(run.Ur).any() else False
 
 
+def _is_adaptive(run: RunSignals) -> bool:
+    """The run's controller estimates the stiffnesses and reports V (the Lyapunov law); the
+    estimate topic of the others carries zeros by definition, not data. A bag that does not
+    say which controller ran counts as adaptive (its topics are shown as they are)."""
+    ctype = run.scenario.controller_type
+    return ctype is None or ctype.lower() == 'lyapunov'
+
+
 def paper_metrics(run: RunSignals, *, truth_cf: float = TRUTH_CF, truth_cr: float = TRUTH_CR,
                   tol: float = 0.10, final_window: float = 0.5) -> PaperMetrics:
     """Peak and final sideslip, yaw-rate tracking error after the start of steer, final
     estimates and their settling time into +-``tol`` of the truth (counted from the start of
     steer), peak control effort and brake torques, the Lyapunov summary, for one run.
-    "Final" is the mean over the last ``final_window`` seconds (the estimates: last sample)."""
+    "Final" is the mean over the last ``final_window`` seconds (the estimates: last sample).
+    A controller that does not adapt has no estimates and no V: '—', not its zeros."""
     t = run.t
+    adaptive = _is_adaptive(run)
     t0 = run.steer_start
     beta_peak, t_bp = mt.peak_abs(t, run.beta, t_from=t0)
     track = None
@@ -167,10 +177,10 @@ def paper_metrics(run: RunSignals, *, truth_cf: float = TRUTH_CF, truth_cr: floa
         track = mt.tracking_error(t, run.r, run.r_d, t_from=t0)
 
     def last(a: np.ndarray | None) -> float | None:
-        return None if a is None else mt.final_value(t, a, 0.0)
+        return None if a is None or not adaptive else mt.final_value(t, a, 0.0)
 
     def settle(a: np.ndarray | None, truth: float) -> float | None:
-        if a is None:
+        if a is None or not adaptive:
             return None
         ts = mt.time_to_within(t, a, truth, tol=tol, t_from=t0)
         return ts - t0 if math.isfinite(ts) else math.nan
@@ -189,7 +199,7 @@ def paper_metrics(run: RunSignals, *, truth_cf: float = TRUTH_CF, truth_cr: floa
     slip_min = tuple(float(np.nanmin(kappa[:, i])) if np.isfinite(kappa[:, i]).any()
                      else math.nan for i in range(4))
     lyap = None
-    if run.lyapunov_V is not None and np.isfinite(run.lyapunov_V).sum() > 1:
+    if adaptive and run.lyapunov_V is not None and np.isfinite(run.lyapunov_V).sum() > 1:
         lyap = mt.lyapunov_summary(t, run.lyapunov_V)
     return PaperMetrics(
         name=run.name, label=run.label, controlled=_is_controlled(run), t_steer=t0,
@@ -302,7 +312,8 @@ def plot_yaw_rate(runs: Sequence[RunSignals], path: Path) -> Path:
 
 def plot_estimates(runs: Sequence[RunSignals], path: Path, *, truth_cf: float = TRUTH_CF,
                    truth_cr: float = TRUTH_CR, tol: float = 0.10) -> Path:
-    """Paper Fig. 5: Cf^ and Cr^ with the true axle values (dashed) and the +-tol band."""
+    """Paper Fig. 5: Cf^ and Cr^ (dashed, as the paper draws its estimates) with the true axle
+    values (solid) and the +-tol band; runs of controllers that do not adapt are left out."""
     from matplotlib.ticker import FuncFormatter
 
     fig, axes = _figure(2, 1)
@@ -314,13 +325,14 @@ def plot_estimates(runs: Sequence[RunSignals], path: Path, *, truth_cf: float = 
         off_scale = []
         for i, run in enumerate(runs):
             est = getattr(run, attr)
-            if est is None:
+            if est is None or not _is_adaptive(run):
                 continue
-            ax.plot(run.t, est, color=_color(i), lw=1.6, label=f'{title}: {run.label}')
+            ax.plot(run.t, est, color=_color(i), lw=1.6, ls='--',
+                    label=f'{title}: {run.label}')
             finite = est[np.isfinite(est)]
             if finite.size and (finite.max() > top or finite.min() < bottom):
                 off_scale.append(f'{run.label}: {finite.min():,.3g} .. {finite.max():,.3g}')
-        ax.axhline(truth, color='k', ls='--', lw=1.2, label=f'true value {truth:,.0f} N/rad')
+        ax.axhline(truth, color='k', ls='-', lw=1.2, label=f'true value {truth:,.0f} N/rad')
         ax.axhspan((1 - tol) * truth, (1 + tol) * truth, color='k', alpha=0.07,
                    label=f'±{tol:.0%}')
         ax.set_ylim(bottom, top)
@@ -435,7 +447,8 @@ def plot_wheel_slip(runs: Sequence[RunSignals], path: Path) -> Path:
 def plot_lyapunov(runs: Sequence[RunSignals], path: Path) -> Path | None:
     """The Lyapunov function V (from the estimate topic) and its derivative dV/dt."""
     have = [(i, r) for i, r in enumerate(runs)
-            if r.lyapunov_V is not None and np.isfinite(r.lyapunov_V).sum() > 1]
+            if _is_adaptive(r) and r.lyapunov_V is not None
+            and np.isfinite(r.lyapunov_V).sum() > 1]
     if not have:
         return None
     fig, axes = _figure(2, 1)
@@ -446,7 +459,8 @@ def plot_lyapunov(runs: Sequence[RunSignals], path: Path) -> Path | None:
                         lw=1.2, label=run.label)
     axes[1, 0].axhline(0.0, color='k', lw=0.8)
     axes[0, 0].set_ylabel('V (units of the controller)')
-    axes[0, 0].set_title('Lyapunov function V (eq. 10), from the estimate topic')
+    axes[0, 0].set_title('Lyapunov function V (eq. 10 without its integral term), from the '
+                         'estimate topic')
     axes[1, 0].set_ylabel('dV/dt [V per s]')
     axes[1, 0].set_title('dV/dt (eq. 23: never positive for the design model)')
     axes[1, 0].set_xlabel('time t [s]')
