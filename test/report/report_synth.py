@@ -170,6 +170,7 @@ def plant_params(**steer: object) -> dict:
     """Stored parameters in the layout vsc_run writes ({node: {name: value}})."""
     plant = {'vehicle.preset': 'sedan', 'vehicle.rolling_radius': 0.31,
              'vehicle.track_front': 1.5, 'vehicle.track_rear': 1.6, 'vehicle.mass': 1300.0,
+             'vehicle.a': 1.0, 'vehicle.b': 1.5,
              'speed.mode': 'coast', 'speed.target_kmh': 80.0}
     plant.update({f'steer.{k}': v for k, v in steer.items()})
     return plant

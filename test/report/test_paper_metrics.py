@@ -77,3 +77,28 @@ def test_wheel_slip_per_wheel_speed_at_the_wheel_centre():
     # near standstill the denominator is floored at 3 m/s
     k = wheel_slip(np.array([1.0]), np.array([0.0]), np.zeros((1, 4)), re, tf, tr)
     assert k[0] == pytest.approx([-1.0 / 3.0] * 4)
+
+
+def test_wheel_slip_is_the_plants_along_the_steered_wheel():
+    """With v, the axle distances and the steer angles the report's slip is eq. 7 as the
+    plant computes it, the wheel-centre velocity turned into each steered wheel's axes:
+    equal to the plant's own outputs in a braked step steer (they differed by up to 0.006
+    in the paper's run with the straight-ahead speed u -+ r t/2)."""
+    import math as m
+
+    from vsc_plant.driver import SteerInput
+    from vsc_plant.model import OMEGA, R, U, V
+    from vsc_plant.sim import PlantSim, SimConfig
+    from vsc_plant.vehicle import load_preset
+    car = load_preset('sedan')
+    sim = PlantSim(car, SimConfig(), SteerInput(maneuver='step', amplitude=m.radians(200.0),
+                                                start_time=0.0),
+                   {'mode': 'hold', 'target_kmh': 60.0})
+    sim.set_brake((800.0, 0.0, 300.0, 0.0))
+    sim.advance(700)
+    out, x = sim.outputs(), sim.state
+    k = wheel_slip(np.array([x[U]]), np.array([x[R]]), np.array([[x[i] for i in OMEGA]]),
+                   car.rolling_radius, car.track_front, car.track_rear, v=np.array([x[V]]),
+                   a=car.a, b=car.b, steer=np.array([out.steer[:2]]))
+    assert abs(out.steer[0]) > 0.1                         # steered well away from straight
+    assert k[0] == pytest.approx(list(out.kappa), rel=1e-9, abs=1e-12)

@@ -60,7 +60,8 @@ ALL_TOPICS = PLANT_TOPICS + (WRENCH, REFERENCE, ESTIMATE, BRAKE_TORQUE, ALLOCATO
 
 #: Used when the bag stores no vehicle parameters: the sedan preset's values
 #: (vsc_plant/config/vehicle_sedan.yaml).
-SEDAN_DEFAULTS = {'rolling_radius': 0.304, 'track_front': 1.389888, 'track_rear': 1.423416}
+SEDAN_DEFAULTS = {'rolling_radius': 0.304, 'track_front': 1.389888, 'track_rear': 1.423416,
+                  'a': 0.88392, 'b': 1.50876}
 #: Floor of the slip denominator [m/s] (the plant's default ``min_slip_speed``).
 MIN_SLIP_SPEED = 3.0
 _NS = 1_000_000_000
@@ -226,6 +227,8 @@ class VehicleInfo:
     rolling_radius: float
     track_front: float
     track_rear: float
+    a: float = SEDAN_DEFAULTS['a']                 # CoM to front axle [m]
+    b: float = SEDAN_DEFAULTS['b']                 # CoM to rear axle [m]
     mass: float | None = None
     steering_ratio: float | None = None
     from_bag: bool = False
@@ -252,14 +255,27 @@ class VehicleInfo:
 
 def wheel_slip(u: np.ndarray, r: np.ndarray, omega: np.ndarray, rolling_radius: float,
                track_front: float, track_rear: float,
-               min_speed: float = MIN_SLIP_SPEED) -> np.ndarray:
-    """Longitudinal slip of each wheel, (omega r_e - v_x,i) / max(|v_x,i|, min_speed), with the
-    wheel-centre speed v_x,i = u - r t/2 on the left wheels and u + r t/2 on the right
-    (FL, FR: front track; RL, RR: rear track). Negative when braking. Shape (N, 4)."""
+               min_speed: float = MIN_SLIP_SPEED, *, v: np.ndarray | None = None,
+               a: float = 0.0, b: float = 0.0,
+               steer: np.ndarray | None = None) -> np.ndarray:
+    """Longitudinal slip of each wheel as the plant defines it (paper eq. 7),
+    (omega r_e - v_x,i) / max(|v_x,i|, min_speed), negative when braking; shape (N, 4).
+
+    v_x,i is the wheel centre's speed along the wheel: the body velocity at the wheel,
+    (u - r y_i, v + r x_i) with x_i = a, a, -b, -b and y_i = +-t/2 (left positive), turned by
+    the wheel's steer angle (``steer``: (N, 2), FL and FR; the rear wheels 0). Without
+    ``v`` and ``steer`` it is the straight-ahead u -+ r t/2."""
     u = np.asarray(u, float)[:, None]
     r = np.asarray(r, float)[:, None]
-    half = np.array([-track_front, track_front, -track_rear, track_rear]) / 2.0
-    vx = u + r * half[None, :]
+    y = np.array([track_front, -track_front, track_rear, -track_rear]) / 2.0
+    vx = u - r * y[None, :]
+    if steer is not None:
+        v = np.zeros_like(u) if v is None else np.asarray(v, float)[:, None]
+        x = np.array([a, a, -b, -b])
+        vy = v + r * x[None, :]
+        delta = np.zeros((u.shape[0], 4))
+        delta[:, :2] = np.asarray(steer, float)
+        vx = vx * np.cos(delta) + vy * np.sin(delta)
     return (np.asarray(omega, float) * rolling_radius - vx) / np.maximum(np.abs(vx), min_speed)
 
 
@@ -315,10 +331,12 @@ class RunSignals:
 
     @property
     def kappa(self) -> np.ndarray:
-        """Wheel slips (N, 4), see :func:`wheel_slip`."""
+        """Wheel slips (N, 4) as the plant defines them, along each steered wheel
+        (:func:`wheel_slip`)."""
         veh = self.vehicle
         return wheel_slip(self.u, self.r, self.wheel_speed, veh.rolling_radius,
-                          veh.track_front, veh.track_rear)
+                          veh.track_front, veh.track_rear, v=self.v, a=veh.a, b=veh.b,
+                          steer=self.road_wheel)
 
     @property
     def has_controller(self) -> bool:
