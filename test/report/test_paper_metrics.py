@@ -102,3 +102,20 @@ def test_wheel_slip_is_the_plants_along_the_steered_wheel():
                    a=car.a, b=car.b, steer=np.array([out.steer[:2]]))
     assert abs(out.steer[0]) > 0.1                         # steered well away from straight
     assert k[0] == pytest.approx(list(out.kappa), rel=1e-9, abs=1e-12)
+
+
+def test_runs_whose_peaks_are_far_apart_get_a_symmetric_log_axis():
+    """The paper gains' Ur of 1.5e9 N m beside the tuned preset's 3e4: on a linear axis the
+    latter is a flat line; a symmetric log axis shows both. Runs of one size stay linear."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from vsc_bringup.report import _log_scale_if_apart
+    t = np.linspace(0.0, 1.0, 50)
+    fig, (a1, a2) = plt.subplots(2)
+    assert _log_scale_if_apart(a1, [1.5e9 * np.sin(t), 3.2e4 * np.sin(t), None])
+    assert a1.get_yscale() == 'symlog'
+    assert not _log_scale_if_apart(a2, [3.2e4 * np.sin(t), 1.0e4 * np.cos(t)])
+    assert a2.get_yscale() == 'linear'
+    plt.close(fig)

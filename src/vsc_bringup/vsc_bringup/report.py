@@ -113,6 +113,28 @@ def _thousands(ax) -> None:
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f'{v:,.0f}'))
 
 
+def _log_scale_if_apart(ax, series: Sequence[np.ndarray | None], spread: float = 100.0
+                        ) -> bool:
+    """A symmetric-log y axis when the runs' peaks differ more than ``spread`` times (the
+    paper gains' 1e9 N m next to the tuned preset's 3e4 made the latter a flat line); linear
+    within a tenth of the smallest peak. Returns whether it did."""
+    peaks = []
+    for y in series:
+        if y is None:
+            continue
+        finite = np.abs(np.asarray(y, float))
+        finite = finite[np.isfinite(finite)]
+        if finite.size and finite.max() > 0.0:
+            peaks.append(float(finite.max()))
+    if len(peaks) < 2 or max(peaks) < spread * min(peaks):
+        return False
+    ax.set_yscale('symlog', linthresh=0.1 * min(peaks))
+    ax.text(0.01, 0.03, f'symmetric log scale (linear within ±{0.1 * min(peaks):.3g}): the '
+            f'runs peak from {min(peaks):.3g} to {max(peaks):.3g}', transform=ax.transAxes,
+            fontsize=7, color='C3')
+    return True
+
+
 # ============================================================================ paper metrics
 
 @dataclass
@@ -361,8 +383,9 @@ def plot_control(runs: Sequence[RunSignals], path: Path) -> Path:
         if run.yaw_achieved is not None:
             axes[1, 0].plot(run.t, run.yaw_achieved, color=_color(i), lw=1.0, ls='--',
                             label=f'achieved by the brakes: {run.label}')
-    _thousands(axes[0, 0])
-    _thousands(axes[1, 0])
+    for ax, attr in ((axes[0, 0], 'Uv'), (axes[1, 0], 'Ur')):
+        if not _log_scale_if_apart(ax, [getattr(r, attr) for r in runs]):
+            _thousands(ax)
     axes[0, 0].set_ylabel('Uv [N]')
     axes[0, 0].set_title('Control lateral force Uv (cf. paper Fig. 6)')
     axes[1, 0].set_ylabel('Ur [N m]')
@@ -458,6 +481,10 @@ def plot_lyapunov(runs: Sequence[RunSignals], path: Path) -> Path | None:
         axes[1, 0].plot(run.t[ok], np.gradient(run.lyapunov_V[ok], run.t[ok]), color=_color(i),
                         lw=1.2, label=run.label)
     axes[1, 0].axhline(0.0, color='k', lw=0.8)
+    _log_scale_if_apart(axes[0, 0], [r.lyapunov_V for _, r in have])
+    _log_scale_if_apart(axes[1, 0], [np.gradient(r.lyapunov_V[np.isfinite(r.lyapunov_V)],
+                                                 r.t[np.isfinite(r.lyapunov_V)])
+                                     for _, r in have])
     axes[0, 0].set_ylabel('V (units of the controller)')
     axes[0, 0].set_title('Lyapunov function V (eq. 10 without its integral term), from the '
                          'estimate topic')
