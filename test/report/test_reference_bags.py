@@ -27,6 +27,10 @@ def test_report_writes_the_paper_figures_from_reference_bags(tmp_path, capsys):
         assert png.is_file() and png.stat().st_size > 10_000, fig
     text = (tmp_path / 'report.md').read_text()
     assert '-2.5 uncontrolled, +1.5 controlled' in text   # the paper's values, for comparison
+    # and the bags' own, computed from them: each run's final sideslip is in the table
+    for n in REFERENCE:
+        beta = paper_metrics(load_run(BAGS / n)).beta_final_deg
+        assert f'| {beta:.2f} |' in text or f' {beta:.2f} |' in text, (n, beta)
     assert 'paper_step_lyapunov_tuned' in capsys.readouterr().out
 
 

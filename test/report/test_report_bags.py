@@ -153,7 +153,9 @@ def test_vsc_report_writes_the_figures_and_the_table(paper_bags, tmp_path, capsy
     assert '`controlled`' in text and '`uncontrolled`' in text
     assert '-2.5 uncontrolled, +1.5 controlled' in text          # the paper's values
     assert f'{math.degrees(math.atan2(-0.6, U)):.2f}' in text    # our final sideslip
-    assert '120,000' in text and '84,000' in text
+    assert '120,000' in text and '84,000' in text                # the truth, for comparison
+    final_cf = report.paper_metrics(load_run(ctl)).cf_final        # and the bag's estimate
+    assert f'{final_cf:,.0f}' in text
     assert '![fig4_yaw_rate](fig4_yaw_rate.png)' in text
     printed = capsys.readouterr().out
     assert 'final sideslip' in printed and 'paper reports' in printed
