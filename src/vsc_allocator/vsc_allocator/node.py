@@ -380,7 +380,8 @@ class AllocatorNode(Node):
         elif _finite(ur, uv):
             self._request = (ur, uv)
             now_ns = self.get_clock().now().nanoseconds
-            warn_if_clock_stands(self, now_ns, 'the watchdog')
+            if now_ns == 0:
+                warn_if_clock_stands(self, now_ns, 'the watchdog')
             if self._watch.feed(now_ns):
                 self.get_logger().info('wrench stream resumed')
         else:

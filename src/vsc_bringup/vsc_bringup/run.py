@@ -576,6 +576,7 @@ def _node_pattern(text: str) -> str:
 def _file_tables(data: Any, prefix: str = '') -> Iterator[tuple[str, dict[str, Any]]]:
     """(node-name pattern, flat parameters) of a parameter file's mapping, in file order;
     namespaces nest (``/ns: {plant: {ros__parameters: ...}}`` is ``/ns/plant``)."""
+    from vsc_bringup.signals import flatten_names
     if not isinstance(data, dict):
         return
     for key, value in data.items():
@@ -583,17 +584,9 @@ def _file_tables(data: Any, prefix: str = '') -> Iterator[tuple[str, dict[str, A
             continue
         pattern = prefix + _node_pattern(str(key))
         if isinstance(value.get('ros__parameters'), dict):
-            yield pattern, dict(_flat(value['ros__parameters']))
+            yield pattern, flatten_names(value['ros__parameters'])
         else:
             yield from _file_tables(value, pattern)
-
-
-def _flat(params: dict[str, Any], prefix: str = '') -> Iterator[tuple[str, Any]]:
-    for key, value in params.items():
-        if isinstance(value, dict):
-            yield from _flat(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}', value
 
 
 def _matches(pattern: str, node: str) -> bool:

@@ -261,21 +261,18 @@ def wheel_slip(u: np.ndarray, r: np.ndarray, omega: np.ndarray, rolling_radius: 
     """Longitudinal slip of each wheel as the plant defines it (paper eq. 7),
     (omega r_e - v_x,i) / max(|v_x,i|, min_speed), negative when braking; shape (N, 4).
 
-    v_x,i is the wheel centre's speed along the wheel: the body velocity at the wheel,
-    (u - r y_i, v + r x_i) with x_i = a, a, -b, -b and y_i = +-t/2 (left positive), turned by
-    the wheel's steer angle (``steer``: (N, 2), FL and FR; the rear wheels 0). Without
-    ``v`` and ``steer`` it is the straight-ahead u -+ r t/2."""
-    u = np.asarray(u, float)[:, None]
-    r = np.asarray(r, float)[:, None]
-    y = np.array([track_front, -track_front, track_rear, -track_rear]) / 2.0
-    vx = u - r * y[None, :]
-    if steer is not None:
-        v = np.zeros_like(u) if v is None else np.asarray(v, float)[:, None]
-        x = np.array([a, a, -b, -b])
-        vy = v + r * x[None, :]
-        delta = np.zeros((u.shape[0], 4))
-        delta[:, :2] = np.asarray(steer, float)
-        vx = vx * np.cos(delta) + vy * np.sin(delta)
+    v_x,i is the wheel centre's speed along the wheel, the allocator's
+    :func:`vsc_allocator.geometry.wheel_longitudinal_speeds` (the body velocity at the wheel
+    turned by its steer angle; ``steer``: (N, 2), FL and FR, the rear wheels 0). Without ``v``
+    and ``steer`` it is the straight-ahead u -+ r t/2."""
+    from vsc_allocator.geometry import WheelGeometry, wheel_longitudinal_speeds
+    geometry = WheelGeometry(a=a, b=b, track_front=track_front, track_rear=track_rear)
+    u = np.asarray(u, float)
+    r = np.asarray(r, float)
+    v = np.zeros_like(u) if v is None else np.asarray(v, float)
+    steer = np.zeros((u.shape[0], 2)) if steer is None else np.asarray(steer, float)
+    vx = np.array([wheel_longitudinal_speeds(ui, vi, ri, si, geometry)
+                   for ui, vi, ri, si in zip(u, v, r, steer)]).reshape(-1, 4)
     return (np.asarray(omega, float) * rolling_radius - vx) / np.maximum(np.abs(vx), min_speed)
 
 

@@ -362,7 +362,8 @@ class ControllerNode(Node):
                                       throttle_duration_sec=5.0)
             return self._refuse(stamp)
         now = self.get_clock().now().nanoseconds
-        warn_if_clock_stands(self, now, 'the stale check and the watchdog')
+        if now == 0:
+            warn_if_clock_stands(self, now, 'the stale check and the watchdog')
         if now > 0 and now - key > self._timeout_ns and not new_run:
             self.counts['stale'] += 1
             self.get_logger().warning(f'refused a stale state: stamp {key * 1e-9:.3f} s is '
