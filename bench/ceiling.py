@@ -36,14 +36,15 @@ class StubPlant(Node):
         self.pubs = [self.create_publisher(t, n, STREAM_QOS) for t, n in (
             (Clock, itf.CLOCK), (Odometry, itf.ODOM), (Imu, itf.IMU),
             (JointState, itf.JOINT_STATES))]
-        names = ['steering_wheel', 'steer_fl', 'steer_fr', *itf.WHEELS]
+        names = list(itf.PLANT_JOINTS)
+        n = len(names)
         self.msgs = [Clock(), Odometry(), Imu(),
-                     JointState(name=names, position=[0.0] * 7, velocity=[0.0] * 7,
-                                effort=[0.0] * 7)]
+                     JointState(name=names, position=[0.0] * n, velocity=[0.0] * n,
+                                effort=[0.0] * n)]
         self.encoders = [(wire.clock_encoder(), 0),
                          (wire.odometry_encoder(itf.ODOM_FRAME, itf.BASE_FRAME), 13),
                          (wire.imu_encoder(itf.BASE_FRAME), 10),
-                         (wire.joint_state_encoder(itf.BASE_FRAME, names), 21)]
+                         (wire.joint_state_encoder(itf.BASE_FRAME, names), 3 * n)]
         self.create_subscription(JointState, itf.BRAKE_TORQUE, self.on_brake, STREAM_QOS,
                                  raw=raw)
 

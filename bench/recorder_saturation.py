@@ -31,7 +31,7 @@ from vsc_plant import wire
 def step_messages() -> dict[str, bytes]:
     """One message of each per-step topic, serialized as the nodes do (stamp 1 s)."""
     base = itf.BASE_FRAME
-    joints = [itf.STEERING_WHEEL, *itf.STEER_JOINTS, *itf.WHEELS]
+    joints = list(itf.PLANT_JOINTS)
     encoders = {
         itf.CLOCK: (wire.clock_encoder(), 0),
         itf.ODOM: (wire.odometry_encoder(itf.ODOM_FRAME, base), 13),

@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 6000000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 5409
+  message_count: 5412
   topics_with_message_count:
     - topic_metadata:
         name: /clock
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
               nsec: 0
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 0
+      message_count: 3
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -237,7 +237,7 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 0
       duration:
         nanoseconds: 6000000000
-      message_count: 5409
+      message_count: 5412
   custom_data:
-    vsc_version: vsc_bringup 0.1.0 (git 367677381fec-dirty); mcap 1.6.0
+    vsc_version: vsc_bringup 0.1.0 (git fb91dae2b269-dirty); mcap 1.6.0
   ros_distro: jazzy

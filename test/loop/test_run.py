@@ -30,11 +30,17 @@ def run(tmp_path, name, domain_id, *extra):
 
 
 def plant_states(bag):
-    """The recorded plant state per stamp: (u, v, r, roll rate, x, y) from /vsc/odom."""
+    """The recorded plant state per stamp: (u, v, r, x, y) from /vsc/odom, then roll angle
+    and rate (joint body_roll) from /vsc/joint_states."""
+    msgs = read_with_mcap(bag)
+    roll = {}
+    for t, m in msgs[itf.JOINT_STATES]:
+        i = list(m.name).index(itf.BODY_ROLL)
+        roll[t] = (m.position[i], m.velocity[i])
     out = []
-    for t, m in read_with_mcap(bag)[itf.ODOM]:
+    for t, m in msgs[itf.ODOM]:
         tw, p = m.twist.twist, m.pose.pose.position
-        out.append((t, tw.linear.x, tw.linear.y, tw.angular.z, tw.angular.x, p.x, p.y))
+        out.append((t, tw.linear.x, tw.linear.y, tw.angular.z, p.x, p.y, *roll[t]))
     return out
 
 

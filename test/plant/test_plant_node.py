@@ -125,10 +125,45 @@ def test_free_running_plant_publishes_stamped_state(ros_context):
     assert imu.header.frame_id == 'base_link'
     assert imu.linear_acceleration.z == pytest.approx(G)
     js = rec.msgs[itf.JOINT_STATES][-1]
-    assert list(js.name) == ['steering_wheel', 'steer_fl', 'steer_fr', *itf.WHEELS]
-    assert len(js.position) == len(js.velocity) == len(js.effort) == 7
+    assert list(js.name) == ['steering_wheel', 'steer_fl', 'steer_fr', *itf.WHEELS, 'body_roll']
+    assert len(js.position) == len(js.velocity) == len(js.effort) == 8
     assert js.velocity[3] == pytest.approx(80 / 3.6 / 0.304, rel=1e-6)  # rad/s
-    assert list(js.effort[3:]) == [0.0] * 4
+    assert list(js.effort[3:]) == [0.0] * 5
+
+
+def test_base_link_is_the_road_plane_frame_and_the_roll_a_joint(ros_context):
+    """In a steady turn the body rolls. base_link is yaw only: the odometry's and the IMU's
+    orientation are q_z(psi), their angular velocity (0, 0, r), so the IMU's vectors are in
+    the frame its orientation describes (turned by it, the specific force keeps z = +g); the
+    roll angle and rate are the joint body_roll."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(
+        duration=1.0, control_period=0.002, peer_wait=0.2,
+        **{'steer.maneuver': 'step', 'steer.amplitude_deg': 60.0, 'steer.start_time': 0.0}))
+    rec = Recorder(ros_context)
+    ex = make_executor(ros_context)
+    ex.add_node(plant)
+    ex.add_node(rec)
+    try:
+        assert spin_until(ex, plant.done.done)
+        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) >= 501, timeout=5.0)
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        rec.destroy_node()
+    x = plant.sim.state                                # the last state published
+    psi, r, phi, phi_dot = x[2], x[5], x[6], x[7]
+    assert abs(phi) > 0.005 and abs(r) > 0.1           # turning and rolled
+    odom, imu, js = (rec.msgs[tp][-1] for tp in (itf.ODOM, itf.IMU, itf.JOINT_STATES))
+    for q in (odom.pose.pose.orientation, imu.orientation):
+        assert (q.w, q.x, q.y, q.z) == pytest.approx(
+            (math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)), abs=1e-15)
+    for w in (odom.twist.twist.angular, imu.angular_velocity):
+        assert (w.x, w.y, w.z) == (0.0, 0.0, pytest.approx(r, rel=1e-12))
+    # rotating the IMU's specific force by its own orientation leaves z = +g
+    assert imu.linear_acceleration.z == G and abs(imu.linear_acceleration.y) > 1.0
+    i = list(js.name).index(itf.BODY_ROLL)
+    assert (js.position[i], js.velocity[i], js.effort[i]) == \
+        (pytest.approx(phi, rel=1e-12), pytest.approx(phi_dot, rel=1e-12, abs=1e-15), 0.0)
 
 
 def test_lockstep_waits_for_matching_answers_and_counts_a_miss(ros_context):
@@ -155,7 +190,7 @@ def test_lockstep_waits_for_matching_answers_and_counts_a_miss(ros_context):
     assert answered == [k for k in range(1, 51) if k != 10] + [50]
     js = rec.msgs[itf.JOINT_STATES]
     # the torque answering step k is applied over step k -> k+1 and reported from then on
-    efforts = [tuple(m.effort[3:]) for m in js]
+    efforts = [tuple(m.effort[3:7]) for m in js]
     assert efforts[0] == (0.0, 0.0, 0.0, 0.0)
     assert efforts[1] == (100.0, 0.0, 50.0, 0.0)
     assert efforts[10] == (0.0, 0.0, 0.0, 0.0)        # step 10's answer never came: zero torque

@@ -68,13 +68,17 @@ def write_bag(path: Path, t: np.ndarray, sig: Mapping[str, np.ndarray], *,
               params: Mapping | None = None, controller: bool = False,
               skip_last_controller: bool = False,
               brake_name_order: tuple[str, ...] = ('wheel_fl', 'wheel_fr', 'wheel_rl',
-                                                   'wheel_rr')) -> Path:
+                                                   'wheel_rr'),
+              legacy_roll: bool = False) -> Path:
     """Write a bag of the stack's topics from arrays.
 
     ``sig`` keys (arrays over ``t``; missing ones are zero): u, v, r, phi, phi_dot, x, y, psi,
     ax, ay, swa, steer_fl, steer_fr, omega (N, 4), brake (N, 4); with ``controller``: Uv, Ur,
     r_d, v_d, cf, cr, V, brake_cmd (N, 4), achieved, shortfall. ``brake_name_order`` is the
-    order of the wheel names in /vsc/brake_torque (efforts follow it).
+    order of the wheel names in /vsc/brake_torque (efforts follow it). The roll is the joint
+    ``body_roll``, as the plant publishes it; ``legacy_roll`` writes it as the plant did up to
+    December 2026 instead: in the odometry's orientation q_z(psi) q_x(phi) and twist angular.x,
+    with no ``body_roll`` joint.
     """
     from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
     from nav_msgs.msg import Odometry
@@ -103,7 +107,7 @@ def write_bag(path: Path, t: np.ndarray, sig: Mapping[str, np.ndarray], *,
         writer.add_metadata(RUN_METADATA_NAME, {'parameters': yaml.safe_dump(dict(params)),
                                                 'version': 'test'})
     names = ['steering_wheel', 'steer_fl', 'steer_fr', 'wheel_fl', 'wheel_fr', 'wheel_rl',
-             'wheel_rr']
+             'wheel_rr'] + ([] if legacy_roll else ['body_roll'])
     order = [('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr').index(nm)
              for nm in brake_name_order]
     for k in range(n):
@@ -116,9 +120,11 @@ def write_bag(path: Path, t: np.ndarray, sig: Mapping[str, np.ndarray], *,
         od.child_frame_id = 'base_link'
         od.pose.pose.position.x, od.pose.pose.position.y = float(x[k]), float(y[k])
         q = od.pose.pose.orientation
-        q.w, q.x, q.y, q.z = quaternion(float(psi[k]), float(phi[k]))
+        q.w, q.x, q.y, q.z = quaternion(float(psi[k]), float(phi[k]) if legacy_roll else 0.0)
         od.twist.twist.linear.x, od.twist.twist.linear.y = float(u[k]), float(v[k])
-        od.twist.twist.angular.x, od.twist.twist.angular.z = float(phid[k]), float(r[k])
+        od.twist.twist.angular.z = float(r[k])
+        if legacy_roll:
+            od.twist.twist.angular.x = float(phid[k])
         writer.write('/vsc/odom', serialize_message(od), ns)
         im = Imu()
         im.header.stamp = st
@@ -131,9 +137,11 @@ def write_bag(path: Path, t: np.ndarray, sig: Mapping[str, np.ndarray], *,
         js = JointState()
         js.header.stamp = st
         js.name = names
-        js.position = [float(swa[k]), float(sfl[k]), float(sfr[k]), 0.0, 0.0, 0.0, 0.0]
-        js.velocity = [0.0, 0.0, 0.0, *map(float, omega[k])]
-        js.effort = [0.0, 0.0, 0.0, *map(float, brake[k])]
+        roll = [] if legacy_roll else [float(phi[k])]
+        js.position = [float(swa[k]), float(sfl[k]), float(sfr[k]), 0.0, 0.0, 0.0, 0.0, *roll]
+        js.velocity = [0.0, 0.0, 0.0, *map(float, omega[k])] + \
+            ([] if legacy_roll else [float(phid[k])])
+        js.effort = [0.0, 0.0, 0.0, *map(float, brake[k])] + [0.0] * len(roll)
         writer.write('/vsc/joint_states', serialize_message(js), ns)
         if not controller or (skip_last_controller and k == n - 1):
             continue

@@ -33,7 +33,7 @@ def paper_signals(controlled: bool) -> dict:
         'r': r,
         # heading passes +pi at about t = 1.4 s: must come back unwrapped
         'psi': np.where(on, 3.0 + 0.35 * (t - 1.0), 3.0),
-        'phi': 0.02 * np.sin(t),
+        'phi': 0.02 * np.sin(t), 'phi_dot': 0.02 * np.cos(t),
         'ay': r * U,
         'swa': np.where(on, 80 * DEG, 0.0),
         'x': U * t,
@@ -76,6 +76,21 @@ def paper_bags(tmp_path_factory):
     return ctl, unc, bare
 
 
+def test_a_bag_from_before_the_roll_joint_reads_the_roll_from_the_odometry(tmp_path):
+    """Up to December 2026 the plant put the roll in the odometry (q_z(psi) q_x(phi), twist
+    angular.x) and had no body_roll joint: such a bag still gives the roll, and says so."""
+    t = T_PAPER
+    bag = write_bag(tmp_path / 'legacy', t, paper_signals(False), legacy_roll=True)
+    run = load_run(bag)
+    assert run.phi == pytest.approx(0.02 * np.sin(t), abs=1e-12)
+    assert run.phi_dot == pytest.approx(0.02 * np.cos(t), abs=1e-12)
+    assert run.psi == pytest.approx(np.where(t >= 1.0, 3.0 + 0.35 * (t - 1.0), 3.0), abs=1e-9)
+    assert any('no body_roll joint' in note for note in run.notes)
+    # the plant's layout: the odometry's orientation has no roll, the joint has it
+    new = load_run(write_bag(tmp_path / 'new', t, paper_signals(False)))
+    assert new.phi == pytest.approx(run.phi, abs=1e-12)
+
+
 def test_load_run_aligns_every_topic_on_the_plant_stamps(paper_bags):
     ctl, unc, _ = paper_bags
     run = load_run(ctl)
@@ -84,9 +99,11 @@ def test_load_run_aligns_every_topic_on_the_plant_stamps(paper_bags):
     assert run.base_topic == '/vsc/odom'
     assert run.u == pytest.approx(np.full_like(t, U))
     assert run.beta[-1] == pytest.approx(math.atan2(0.4, U))
-    # orientation q = q_z(psi) q_x(phi) back to psi (unwrapped through +pi) and phi
+    # orientation q = q_z(psi) back to psi (unwrapped through +pi); roll from body_roll
     assert run.psi == pytest.approx(np.where(t >= 1.0, 3.0 + 0.35 * (t - 1.0), 3.0), abs=1e-9)
     assert run.phi == pytest.approx(0.02 * np.sin(t), abs=1e-12)
+    assert run.phi_dot == pytest.approx(0.02 * np.cos(t), abs=1e-12)
+    assert not any('body_roll' in note for note in run.notes)
     assert run.steering_wheel[-1] == pytest.approx(80 * DEG)
     assert run.ay[-1] == pytest.approx(0.32 * U)
     # geometry from the stored parameters, and the slip of the braked front-left wheel

@@ -9,10 +9,12 @@ answer to the very last state, which the run may end before recording).
 
 What comes out (README "Topics" for the field mapping; SI units, rad, REP-103 axes):
 
-- plant: ``u, v, r, phi, phi_dot, x, y, psi`` from the odometry (``phi``, ``psi`` from the
-  orientation q = q_z(psi) q_x(phi), ``psi`` unwrapped), ``ax, ay`` from the IMU's linear
-  acceleration, ``steering_wheel``, ``road_wheel`` (FL, FR), ``wheel_speed`` and
-  ``brake_applied`` (FL, FR, RL, RR) from the joint states; NaN arrays when a topic is absent;
+- plant: ``u, v, r, x, y, psi`` from the odometry (``psi`` from its orientation, unwrapped),
+  ``ax, ay`` from the IMU's linear acceleration, ``steering_wheel``, ``road_wheel`` (FL, FR),
+  ``wheel_speed`` and ``brake_applied`` (FL, FR, RL, RR) and ``phi, phi_dot`` (joint
+  ``body_roll``) from the joint states; NaN arrays when a topic is absent. A bag recorded
+  before the ``body_roll`` joint (December 2026) has the roll in the odometry instead, as
+  q = q_z(psi) q_x(phi) and twist angular.x: it is read from there, with a note;
 - controller and allocator (None when the topic is absent from the bag): ``Uv, Ur`` (wrench
   force.y, torque.z), ``r_d, v_d`` (reference twist angular.z, linear.y), ``cf_hat, cr_hat,
   lyapunov_V`` (estimate vector x, y, z), ``brake_cmd`` (brake-torque efforts by wheel name),
@@ -53,6 +55,7 @@ ALLOCATOR_MOMENT = '/vsc/allocator/yaw_moment'
 WHEELS = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
 STEERING_WHEEL = 'steering_wheel'
 STEER_JOINTS = ('steer_fl', 'steer_fr')
+BODY_ROLL = 'body_roll'
 PLANT_TOPICS = (CLOCK, ODOM, IMU, JOINT_STATES)
 #: What an FMVSS 126 evaluation needs (the plant's state, acceleration and joints).
 FMVSS_TOPICS = (ODOM, IMU, JOINT_STATES)
@@ -476,7 +479,7 @@ def load_run(bag: Path | str, *, topics: Iterable[str] | None = None) -> RunSign
                                         m.pose.pose.orientation.w, m.pose.pose.orientation.x,
                                         m.pose.pose.orientation.y, m.pose.pose.orientation.z),
                  width=10)
-    psi, phi = _euler(tw[:, 6], tw[:, 7], tw[:, 8], tw[:, 9])
+    psi, phi_odom = _euler(tw[:, 6], tw[:, 7], tw[:, 8], tw[:, 9])
     imu = get(IMU)
     if not imu:
         notes.append(f'{IMU} missing: a_x, a_y are NaN')
@@ -484,12 +487,20 @@ def load_run(bag: Path | str, *, topics: Iterable[str] | None = None) -> RunSign
                   width=2)
     js = get(JOINT_STATES)
     if not js:
-        notes.append(f'{JOINT_STATES} missing: steering, wheel speeds, brake torques are NaN')
-    pos_names = (STEERING_WHEEL, *STEER_JOINTS)
+        notes.append(f'{JOINT_STATES} missing: steering, wheel speeds, brake torques, roll are NaN')
+    pos_names = (STEERING_WHEEL, *STEER_JOINTS, BODY_ROLL)
     joints = _column(base, js, lambda m: (_by_name(m, pos_names, 'position')
-                                          + _by_name(m, WHEELS, 'velocity')
-                                          + _by_name(m, WHEELS, 'effort')), width=11)
-    jpos, wspeed, weff = joints[:, 0:3], joints[:, 3:7], joints[:, 7:11]
+                                          + _by_name(m, (*WHEELS, BODY_ROLL), 'velocity')
+                                          + _by_name(m, WHEELS, 'effort')), width=13)
+    jpos, wspeed, weff = joints[:, 0:3], joints[:, 4:8], joints[:, 9:13]
+    if any(BODY_ROLL in m.name for _ns, m in js):
+        phi, phi_dot = joints[:, 3], joints[:, 8]
+    else:
+        phi, phi_dot = phi_odom, tw[:, 3]
+        if js and odom:
+            notes.append(f'no {BODY_ROLL} joint (a recording from before December 2026): '
+                         'roll angle and rate from the odometry, q_z(psi) q_x(phi) and '
+                         'twist angular.x')
 
     def optional(topic: str, getter, width: int | None = None) -> np.ndarray | None:
         items = get(topic)
@@ -503,7 +514,7 @@ def load_run(bag: Path | str, *, topics: Iterable[str] | None = None) -> RunSign
 
     return RunSignals(
         name=bag.name if bag.is_dir() else bag.stem, path=bag, t=t, base_topic=base_topic,
-        u=tw[:, 0], v=tw[:, 1], r=tw[:, 2], phi=phi, phi_dot=tw[:, 3], x=tw[:, 4], y=tw[:, 5],
+        u=tw[:, 0], v=tw[:, 1], r=tw[:, 2], phi=phi, phi_dot=phi_dot, x=tw[:, 4], y=tw[:, 5],
         psi=_unwrap(psi), ax=acc[:, 0], ay=acc[:, 1], steering_wheel=jpos[:, 0],
         road_wheel=jpos[:, 1:3], wheel_speed=wspeed, brake_applied=weff,
         Uv=None if wrench is None else wrench[:, 0], Ur=None if wrench is None else wrench[:, 1],

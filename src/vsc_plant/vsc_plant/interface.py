@@ -17,7 +17,8 @@ BRAKE_TORQUE = '/vsc/brake_torque'                # sensor_msgs/JointState: effo
 ALLOCATOR_MOMENT = '/vsc/allocator/yaw_moment'    # geometry_msgs/Vector3Stamped: x=achieved, y=shortfall [N m]
 DIAGNOSTICS = '/diagnostics'                      # diagnostic_msgs/DiagnosticArray
 
-# Frames (REP-105).
+# Frames (REP-105). base_link is the road-plane vehicle frame (yaw only, ISO 8855's
+# intermediate axis system): the body roll is the joint BODY_ROLL, not part of base_link.
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 
@@ -25,3 +26,6 @@ BASE_FRAME = 'base_link'
 WHEELS = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
 STEERING_WHEEL = 'steering_wheel'
 STEER_JOINTS = ('steer_fl', 'steer_fr')
+BODY_ROLL = 'body_roll'       # the sprung mass's roll about base_link's x axis (leans right > 0)
+#: /vsc/joint_states' names, in the plant's order (consumers look joints up by name).
+PLANT_JOINTS = (STEERING_WHEEL, *STEER_JOINTS, *WHEELS, BODY_ROLL)

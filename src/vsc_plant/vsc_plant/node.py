@@ -8,18 +8,26 @@ order: ``/clock`` (rosgraph_msgs/Clock), ``/vsc/odom`` (nav_msgs/Odometry), ``/v
 The messages are built as bytes from templates (:mod:`vsc_plant.wire`) and the brake torque
 is subscribed raw: the same messages on the wire, without rclpy's per-field conversion.
 
-Message contents (SI, REP-103 axes, REP-105 frames):
+Message contents (SI, REP-103 axes, REP-105 frames). ``base_link`` is the road-plane
+vehicle frame at the CoM (yaw only: ISO 8855's intermediate axis system, the axes of the
+model's u, v, r); the sprung mass rolls relative to it by the joint ``body_roll``:
 
 * Odometry: ``header.frame_id = odom``, ``child_frame_id = base_link``; pose = CoM position
-  (x, y, 0) and orientation yaw psi then roll phi (q = q_z(psi) q_x(phi)); twist in the
-  road-plane body axes: linear (u, v, 0), angular (phi_dot, 0, r).
-* Imu (``base_link``): an ideal, roll-compensated sensor at the CoM: angular velocity as the
-  odometry twist, linear acceleration (a_x, a_y, g) with a_x = u_dot - r v, a_y = v_dot + r u
-  in the road-plane body axes (specific force, so +g on z, REP-145); orientation as odometry.
+  (x, y, 0) and orientation q_z(psi); twist in base_link: linear (u, v, 0), angular (0, 0, r).
+* Imu (``base_link``): an ideal, roll-compensated sensor at the CoM: orientation q_z(psi),
+  angular velocity (0, 0, r), linear acceleration (a_x, a_y, g) with a_x = u_dot - r v,
+  a_y = v_dot + r u (specific force, so +g on z, REP-145).
 * JointState: ``steering_wheel`` (position = steering-wheel angle, velocity = its rate),
-  ``steer_fl``, ``steer_fr`` (road-wheel angles including roll and compliance steer),
+  ``steer_fl``, ``steer_fr`` (position = road-wheel angles including roll and compliance
+  steer; velocity = the steering-wheel rate over the steering ratio, without their rates),
   ``wheel_fl`` ... ``wheel_rr`` (position = wheel rotation angle wrapped to (-pi, pi],
-  velocity = spin rate [rad/s], effort = brake torque applied [N m]).
+  velocity = spin rate [rad/s], effort = brake torque applied [N m]), ``body_roll``
+  (position = roll angle phi, right-hand about x, leaning right > 0; velocity = phi_dot).
+  Efforts other than the wheels' are 0 (not modelled).
+
+Up to December 2026 the orientations were q_z(psi) q_x(phi) and the angular velocities
+(phi_dot, 0, r): an orientation of the rolled body with vectors in the road-plane axes, which
+a consumer that rotates the IMU's vectors by its orientation gets wrong by the roll angle.
 
 Modes (parameter ``mode``):
 
@@ -211,7 +219,7 @@ class PlantNode(Node):
         self.enc_odom = wire.odometry_encoder(itf.ODOM_FRAME, itf.BASE_FRAME)
         self.enc_imu = wire.imu_encoder(itf.BASE_FRAME)
         self.enc_joints = wire.joint_state_encoder(
-            itf.BASE_FRAME, [itf.STEERING_WHEEL, *itf.STEER_JOINTS, *itf.WHEELS])
+            itf.BASE_FRAME, list(itf.PLANT_JOINTS))
 
     def publish_state(self) -> None:
         """Publish clock, odometry, IMU and joint states for the current simulation time."""
@@ -236,15 +244,13 @@ class PlantNode(Node):
         sec, nsec = divmod(round(t * 1e9), 1_000_000_000)
         clock = self.enc_clock.encode(sec, nsec)
 
-        psi, phi = x[2], x[6]
-        cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-        cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-        qw, qx, qy, qz = cy * cr, cy * sr, sy * sr, sy * cr     # q_z(psi) * q_x(phi)
-        # pose (x, y, 0), q; twist: linear (u, v, 0), angular (phi_dot, 0, r)
+        psi = x[2]
+        qz, qw = math.sin(0.5 * psi), math.cos(0.5 * psi)      # q_z(psi): base_link is yaw only
+        # pose (x, y, 0), q; twist: linear (u, v, 0), angular (0, 0, r)
         odom = self.enc_odom.encode(
-            sec, nsec, x[0], x[1], 0.0, qx, qy, qz, qw, x[3], x[4], 0.0, x[7], 0.0, x[5])
+            sec, nsec, x[0], x[1], 0.0, 0.0, 0.0, qz, qw, x[3], x[4], 0.0, 0.0, 0.0, x[5])
         # orientation q, angular velocity as the twist, specific force (a_x, a_y, g)
-        imu = self.enc_imu.encode(sec, nsec, qx, qy, qz, qw, x[7], 0.0, x[5], out.ax, out.ay, G)
+        imu = self.enc_imu.encode(sec, nsec, 0.0, 0.0, qz, qw, 0.0, 0.0, x[5], out.ax, out.ay, G)
 
         sw = sim.steer.angle(t)
         sw_rate = sim.steer.rate_at(t)
@@ -252,9 +258,9 @@ class PlantNode(Node):
         b = sim.brake
         joints = self.enc_joints.encode(
             sec, nsec,
-            sw, out.steer[0], out.steer[1], *sim.wheel_angles,           # position
-            sw_rate, rate, rate, x[8], x[9], x[10], x[11],               # velocity
-            0.0, 0.0, 0.0, b[0], b[1], b[2], b[3])                       # effort
+            sw, out.steer[0], out.steer[1], *sim.wheel_angles, x[6],     # position
+            sw_rate, rate, rate, x[8], x[9], x[10], x[11], x[7],         # velocity
+            0.0, 0.0, 0.0, b[0], b[1], b[2], b[3], 0.0)                  # effort
         return clock, odom, imu, joints
 
     # ---- brake torque input ------------------------------------------------------------
