@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vsc_bringup.report import load_run, main, paper_metrics
@@ -43,3 +44,31 @@ def test_reference_runs_show_what_the_controller_does():
     assert -3.0 < none.beta_final_deg < -1.5
     assert abs(tuned.beta_final_deg) < abs(none.beta_final_deg)
     assert abs(paper.beta_final_deg) > abs(none.beta_final_deg)
+
+
+def test_tuned_estimates_fit_the_yaw_row_of_saturated_tyres():
+    """Why the tuned run's estimates (about 22,000 / 21,000 N/rad) are not the paper's
+    120,000 / 84,000 (README, "The main job"). A step steer with v_d = v excites only the yaw
+    row of the design model (eq. 9): one equation for two stiffnesses. The estimates satisfy
+    it with the moment the plant's tyres really make (I_z r_dot minus the brakes' moment),
+    where the nominal values would give ten times more: at 0.76 g the tyres are far from
+    linear (linear tyres with the nominal values would give much more lateral force than
+    m a_y). The lateral row is not identified: the estimates' lateral force is far below it."""
+    run = load_run(BAGS / 'paper_step_lyapunov_tuned')
+    c = run.parameters['controller']
+    a, b, iz, m = (c[f'vehicle.{k}'] for k in ('a', 'b', 'yaw_inertia', 'mass'))
+    cf_ref, cr_ref = c['lyapunov.cf_ref'], c['lyapunov.cr_ref']
+    delta = run.steering_wheel / c['vehicle.steering_ratio']
+    alpha_f = delta - (run.v + a * run.r) / run.u          # the design model's slip angles
+    alpha_r = -(run.v - b * run.r) / run.u
+    tyre_moment = iz * np.gradient(run.r, run.t) - run.yaw_achieved
+    settled = (run.t >= 4.0) & np.isfinite(run.cf_hat) & np.isfinite(tyre_moment)
+    assert settled.sum() > 150
+    for k in np.flatnonzero(settled):
+        fitted = a * run.cf_hat[k] * alpha_f[k] - b * run.cr_hat[k] * alpha_r[k]
+        nominal = a * cf_ref * alpha_f[k] - b * cr_ref * alpha_r[k]
+        assert fitted == pytest.approx(tyre_moment[k], rel=0.05)
+        assert nominal > 5.0 * tyre_moment[k] > 0.0
+        lateral = m * run.ay[k]
+        assert cf_ref * alpha_f[k] + cr_ref * alpha_r[k] > 1.5 * lateral     # saturated
+        assert run.cf_hat[k] * alpha_f[k] + run.cr_hat[k] * alpha_r[k] < 0.5 * lateral
