@@ -94,20 +94,27 @@ def spin_until(executor, condition, timeout=30.0):
     return condition()
 
 
-def test_free_running_plant_publishes_stamped_state(ros_context):
-    plant = PlantNode(context=ros_context, parameter_overrides=params(
-        duration=0.2, control_period=0.002, peer_wait=0.5, **{'steer.maneuver': 'none'}))
+def run_free(ros_context, n_states, **overrides):
+    """Run a plant with nobody answering, and a recorder, until the plant is done and the
+    recorder has ``n_states`` joint states; return both (destroyed: read their fields)."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(**overrides))
     rec = Recorder(ros_context)
     ex = make_executor(ros_context)
     ex.add_node(plant)
     ex.add_node(rec)
     try:
         assert spin_until(ex, plant.done.done)
-        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) >= 101, timeout=5.0)
+        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) >= n_states, timeout=5.0)
     finally:
         ex.shutdown()
         plant.destroy_node()
         rec.destroy_node()
+    return plant, rec
+
+
+def test_free_running_plant_publishes_stamped_state(ros_context):
+    plant, rec = run_free(ros_context, 101, duration=0.2, control_period=0.002, peer_wait=0.5,
+                          **{'steer.maneuver': 'none'})
     n = len(rec.msgs[itf.ODOM])
     assert n == 101 and all(len(v) == n for v in rec.msgs.values())   # t = 0, 2 ms, ..., 0.2 s
     stamps = [stamp_ns(m.clock) for m in rec.msgs[itf.CLOCK]]
@@ -136,20 +143,9 @@ def test_base_link_is_the_road_plane_frame_and_the_roll_a_joint(ros_context):
     orientation are q_z(psi), their angular velocity (0, 0, r), so the IMU's vectors are in
     the frame its orientation describes (turned by it, the specific force keeps z = +g); the
     roll angle and rate are the joint body_roll."""
-    plant = PlantNode(context=ros_context, parameter_overrides=params(
-        duration=1.0, control_period=0.002, peer_wait=0.2,
-        **{'steer.maneuver': 'step', 'steer.amplitude_deg': 60.0, 'steer.start_time': 0.0}))
-    rec = Recorder(ros_context)
-    ex = make_executor(ros_context)
-    ex.add_node(plant)
-    ex.add_node(rec)
-    try:
-        assert spin_until(ex, plant.done.done)
-        spin_until(ex, lambda: len(rec.msgs[itf.JOINT_STATES]) >= 501, timeout=5.0)
-    finally:
-        ex.shutdown()
-        plant.destroy_node()
-        rec.destroy_node()
+    plant, rec = run_free(ros_context, 501, duration=1.0, control_period=0.002, peer_wait=0.2,
+                          **{'steer.maneuver': 'step', 'steer.amplitude_deg': 60.0,
+                             'steer.start_time': 0.0})
     x = plant.sim.state                                # the last state published
     psi, r, phi, phi_dot = x[2], x[5], x[6], x[7]
     assert abs(phi) > 0.005 and abs(r) > 0.1           # turning and rolled
