@@ -597,16 +597,16 @@ class VehicleModel:
         the step held locked (zero spin, zero spin acceleration) stays at exactly zero.
         """
         f = self._rates
-        d = self.spin_directions(x)
+        spin = self.spin_directions(x)
         held = self.held(x, delta, ax_held, ay_held)
-        k1 = f(x, drive, brake, held, d)
+        k1 = f(x, drive, brake, held, spin)
         h2 = 0.5 * dt
         x2 = [xi + h2 * ki for xi, ki in zip(x, k1)]
-        k2 = f(x2, drive, brake, held, d)
+        k2 = f(x2, drive, brake, held, spin)
         x3 = [xi + h2 * ki for xi, ki in zip(x, k2)]
-        k3 = f(x3, drive, brake, held, d)
+        k3 = f(x3, drive, brake, held, spin)
         x4 = [xi + dt * ki for xi, ki in zip(x, k3)]
-        k4 = f(x4, drive, brake, held, d)
+        k4 = f(x4, drive, brake, held, spin)
         h6 = dt / 6.0
         new = [xi + h6 * (a + 2.0 * b + 2.0 * c + d)
                for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
