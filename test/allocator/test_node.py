@@ -463,3 +463,46 @@ def test_run_time_parameter_changes(harness) -> None:
     assert h.alloc.watchdog_trips == 0
     h.set_clock(7.6)
     assert h.spin_until(lambda: h.alloc.watchdog_trips == 1)
+
+
+def test_a_state_from_the_future_is_refused(harness, capfd) -> None:
+    """An odometry and joint state stamped 5 s ahead of the clock (more than watchdog_timeout)
+    are refused: taken, the newest state moved 5 s ahead and every real wrench after it was
+    'of the previous run', answered with zero torque. The next real wrench gets its state's
+    allocation."""
+    h = harness
+    answered_first_state(h, 4.0)
+    h.send_state(9.0)
+    assert h.spin_until(lambda: h.alloc.rejected['odom'] == 1
+                        and h.alloc.rejected['joint_states'] == 1)
+    h.send_state(4.001)
+    h.send_wrench(4.001, -1500.0)
+    torque, _ = h.answer(4.001)
+    assert list(torque.effort) == pytest.approx([0.0, fr_torque(-1500.0), 0.0, 0.0], rel=1e-9)
+    err = capfd.readouterr().err
+    assert 'ahead of the node clock' in err
+    # logged per topic: the odometry's refusal did not hide the joint state's
+    assert 'rejected a odom message' in err and 'rejected a joint_states message' in err
+
+
+def test_a_clock_past_int32_seconds_stops_nothing(harness, capfd) -> None:
+    """The watchdog's zero torque cannot be stamped past 2**31 s: logged, the node goes on."""
+    h = harness
+    h.set_clock(2**31 - 1)
+    h.spin_for(0.1)
+    h.clock.publish(Clock(clock=Time(sec=2**31 - 1, nanosec=2**32 - 1)))
+    assert h.spin_until(lambda: h.alloc.get_clock().now().nanoseconds > 2**31 * 10**9)
+    h.spin_for(0.3)                                # checked every 25 ms: tripped
+    assert h.alloc.watchdog_trips == 1
+    assert 'cannot stamp the zero brake torque' in capfd.readouterr().err
+
+
+def test_a_wrench_answered_with_another_states_stamp_is_logged(harness, capfd) -> None:
+    h = harness
+    answered_first_state(h, 4.0)
+    h.send_state(4.002)
+    assert h.spin_until(lambda: h.alloc._odom[-1][0] == 4_002_000_000)
+    h.send_wrench(4.001, -1500.0)                  # its state (4.001) was lost
+    h.answer(4.001)
+    assert h.alloc.unmatched == 1
+    assert 'did not come: answered with the newest, 4.002 s' in capfd.readouterr().err

@@ -167,13 +167,12 @@ def test_nan_gives_zero_output_and_no_crash(harness):
     est = harness.got['estimate'][1].vector
     assert (est.x, est.y) == (held.x, held.y)
     harness.send(1.002, ay=math.inf)
-    harness.send(1.003, joint='not_the_steering_wheel')
+    assert harness.wait_outputs(3)
+    assert harness.ctl.counts['bad_input'] == 2
+    harness.send(1.003)                            # recovers, without integrating the gap
     assert harness.wait_outputs(4)
-    assert harness.ctl.counts['bad_input'] == 3
-    harness.send(1.004)                            # recovers, without integrating the gap
-    assert harness.wait_outputs(5)
-    assert harness.got['wrench'][4].wrench.torque.z != 0.0
-    assert harness.got['estimate'][4].vector.x == held.x
+    assert harness.got['wrench'][3].wrench.torque.z != 0.0
+    assert harness.got['estimate'][3].vector.x == held.x
 
 
 def test_state_in_the_wrong_frame_gives_zero_output(harness):
@@ -515,3 +514,93 @@ def test_states_without_a_clock_are_answered_and_said_to_leave_the_checks_off(ha
     assert harness.ctl.get_clock().now().nanoseconds == 0
     err = capfd.readouterr().err
     assert err.count('the node clock is 0') == 1 and 'stale check and the watchdog' in err
+
+
+def _joints(h, t: float, names, position, velocity) -> None:
+    m = JointState(name=list(names), position=list(position), velocity=list(velocity))
+    m.header.stamp = Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+    h.pub_js.publish(m)
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_a_joint_state_that_is_not_the_plants_is_ignored(harness, capfd):
+    """Another publisher's joint state with the plant's stamp (no steering_wheel), or one
+    that names it twice or has arrays of other lengths, is ignored: it neither completes the
+    state in place of the plant's (which then came late: a zero answer and a lost one) nor
+    lends its steering angle. The plant's own message completes the state."""
+    car = load_preset('sedan')
+    sw = 0.32
+    r_d = desired_yaw_rate(ReferenceParams.preset('paper'), car.a + car.b, 20.0, sw / RATIO,
+                           1.6 / RATIO, 0.5 + 0.3 * 0.1, 0.9)[0]
+    bad = ((['gripper'], [0.1], [0.0]),
+           (['steering_wheel', 'steering_wheel'], [0.0, sw], [0.0, 1.6]),
+           (['steering_wheel'], [sw, 1.0], [1.6]),
+           (['steering_wheel'], [sw], []))
+    for k, (names, position, velocity) in enumerate(bad):
+        t = 1.0 + 0.001 * k
+        harness.send(t, parts=('odom', 'imu'))
+        _joints(harness, t, names, position, velocity)
+        harness.spin_until(lambda: False, 0.05)
+        harness.send(t, parts=('js',), sw=sw)
+        assert harness.wait_outputs(k + 1)
+    counts = harness.ctl.counts
+    assert (counts['ignored_joints'], counts['bad_input']) == (4, 0)
+    assert harness.ctl.dropped == {'late': 0, 'incomplete': 0}
+    assert [m.twist.angular.z for m in harness.got['reference']] == pytest.approx([r_d] * 4)
+    assert all(w.wrench.torque.z != 0.0 for w in harness.got['wrench'])
+    err = capfd.readouterr().err
+    assert "ignored a /vsc/joint_states message (missing steering_wheel)" in err
+    assert 'ignored_joints' in harness.ctl.diagnostics._faults
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_a_state_from_the_future_is_dropped(harness, capfd):
+    """A whole state stamped more than state_timeout (0.05 s) ahead of the clock is dropped,
+    message by message, before the synchroniser: taken, it made every real state after it
+    late (0.03 s ahead: 30 states at 1 kHz; a stalled lockstep loop), or, 5 s ahead, the
+    next real state a new run that reset the estimates. The real states go on as before."""
+    _clock(harness, 1.0)
+    harness.send(1.0)
+    assert harness.wait_outputs(1)
+    for ahead in (5.0, 0.06):
+        harness.send(1.0 + ahead)
+    harness.spin_until(lambda: False, 0.3)
+    assert len(harness.got['wrench']) == 1 and harness.ctl.counts['future'] == 6
+    _clock(harness, 1.001)
+    harness.send(1.001)
+    assert harness.wait_outputs(2)
+    assert harness.ctl.counts['new_run'] == 0 and harness.ctl.dropped['late'] == 0
+    assert harness.got['estimate'][1].vector.x != 0.0          # adapted, not reset
+    assert 'ahead of the node clock' in capfd.readouterr().err
+    harness.send(1.001 + 0.04)                    # within the timeout ahead: a state
+    assert harness.wait_outputs(3)
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_a_clock_past_int32_seconds_stops_nothing(harness, capfd):
+    """/clock at 2**31 - 1 s and 2**32 - 1 ns (legal field values) is 2**31 + 3 s: the
+    watchdog's zero wrench cannot be stamped. It is logged and the node goes on (the stamp's
+    struct.error escaped the watchdog's timer and ended the node). A state with such a stamp
+    is refused as malformed (nanosec >= 1e9)."""
+    _clock(harness, 2**31 - 1)                     # supervision starts
+    harness.spin_until(lambda: False, 0.1)
+    harness.pub_clock.publish(Clock(clock=Time(sec=2**31 - 1, nanosec=2**32 - 1)))
+    assert harness.spin_until(lambda: harness.ctl.get_clock().now().nanoseconds > 2**31 * 10**9,
+                              5.0)
+    harness.spin_until(lambda: False, 0.3)         # watchdog checks every 25 ms: tripped
+    assert 'cannot stamp the zero wrench' in capfd.readouterr().err
+    odom = Odometry()
+    odom.header.stamp = Time(sec=2**31 - 1, nanosec=2**32 - 1)
+    harness.pub_odom.publish(odom)
+    assert harness.spin_until(lambda: harness.ctl.counts['bad_input'] == 1, 5.0)
+    assert harness.got['wrench'] == []
+
+
+@pytest.mark.parametrize('harness', [PAPER], indirect=True)
+def test_dropped_states_are_logged(harness, capfd):
+    harness.send(2.0)
+    assert harness.wait_outputs(1)
+    harness.send(1.99)                             # late: older than the answered state
+    harness.spin_until(lambda: harness.ctl.dropped['late'] == 3, 2.0)
+    err = capfd.readouterr().err
+    assert 'messages dropped as late' in err and err.count('dropped as late') == 1

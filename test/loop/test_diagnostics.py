@@ -51,3 +51,20 @@ def test_refused_brake_messages_are_counted_on_diagnostics(ros_context):
     values = {kv.key: kv.value for kv in status.values}
     assert values['refused_brake_messages'] == '1'
     assert 'refused_brake_messages' in status.message
+
+
+@pytest.mark.parametrize('ns, stamp', [(-5, (0, 0)), (2**31 * 10**9 + 7, (2**31 - 1, 999_999_999)),
+                                       (3 * 10**9 + 4, (3, 4))])
+def test_a_clock_outside_builtin_interfaces_time_stamps_the_nearest_end(ros_context, ns, stamp):
+    """The report's stamp comes from the node clock, which a /clock can set past 2038 (the
+    message's setter raised from the timer): clamped, not raised."""
+    from vsc_plant.ros_common import DiagnosticsReporter
+    node = Node('diag_probe', context=ros_context)
+    try:
+        rep = DiagnosticsReporter(node, 'x', dict, (), stamp_ns=lambda: ns)
+        sent = []
+        rep._pub = type('P', (), {'publish': staticmethod(sent.append)})()
+        rep.publish()
+        assert (sent[0].header.stamp.sec, sent[0].header.stamp.nanosec) == stamp
+    finally:
+        node.destroy_node()

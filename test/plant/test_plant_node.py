@@ -501,3 +501,23 @@ def test_a_name_given_to_all_nodes_is_known_if_one_declares_it(domain_id):
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_lockstep_refuses_an_answer_to_another_state_and_says_so(ros_context, capfd):
+    """In lockstep an answer whose stamp is not the awaited state's is refused (it was
+    counted without a word: a wrongly stamping allocator looked like a dead one), and the
+    refusals of content and of stamps are throttled apart, so one does not hide the other."""
+    plant = PlantNode(context=ros_context, parameter_overrides=params(duration=0.0))
+    try:
+        answer = JointState(name=list(itf.WHEELS), effort=[1.0] * 4)
+        answer.header.stamp.nanosec = 4_000_000
+        plant._awaiting = 5_000_000
+        plant._on_brake(serialize_message(JointState(name=['wheel_xx'], effort=[1.0])))
+        plant._on_brake(serialize_message(answer))
+        assert plant.rejected == 2
+        err = capfd.readouterr().err
+        assert 'unknown wheel name' in err
+        assert ('stamp 0.004 s does not answer the state awaited (the state of 0.005 s)'
+                in err)
+    finally:
+        plant.destroy_node()

@@ -24,6 +24,8 @@ anyfloat = st.floats(width=64)
 text = st.text(st.characters(blacklist_categories=('Cs',), blacklist_characters='\x00'),
                max_size=12)
 stamps = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 2**32 - 1))
+#: the stamps builtin_interfaces/Time defines (nanosec in [0, 1e9)): the ones decoders accept
+valid_stamps = st.tuples(st.integers(-2**31, 2**31 - 1), st.integers(0, 999_999_999))
 
 
 def via_rclpy(data: bytes, cls):
@@ -39,7 +41,7 @@ def same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-@given(stamps, st.lists(anyfloat, min_size=13, max_size=13), text, text)
+@given(valid_stamps, st.lists(anyfloat, min_size=13, max_size=13), text, text)
 @settings(max_examples=60, deadline=None)
 def test_odometry_encoder(stamp, v, frame, child):
     data = wire.odometry_encoder(frame, child).encode(*stamp, *v)
@@ -54,7 +56,7 @@ def test_odometry_encoder(stamp, v, frame, child):
     assert data == rosbags_bytes(data, 'nav_msgs/msg/Odometry')
 
 
-@given(stamps, st.lists(finite, min_size=10, max_size=10), text)
+@given(valid_stamps, st.lists(finite, min_size=10, max_size=10), text)
 @settings(max_examples=40, deadline=None)
 def test_imu_encoder(stamp, v, frame):
     data = wire.imu_encoder(frame).encode(*stamp, *v)
@@ -65,7 +67,7 @@ def test_imu_encoder(stamp, v, frame):
     assert data == rosbags_bytes(data, 'sensor_msgs/msg/Imu')
 
 
-@given(stamps, st.lists(text, max_size=8), st.data(), st.booleans(), st.booleans())
+@given(valid_stamps, st.lists(text, max_size=8), st.data(), st.booleans(), st.booleans())
 @settings(max_examples=60, deadline=None)
 def test_joint_state_encoder(stamp, names, data, pos_on, vel_on):
     n = len(names)
@@ -111,7 +113,7 @@ def test_clock_encoder():
 
 
 # ---- decoders read what rclpy writes, from any publisher ----------------------------------------
-@given(stamps, st.lists(finite, min_size=6, max_size=6), text, text)
+@given(valid_stamps, st.lists(finite, min_size=6, max_size=6), text, text)
 @settings(max_examples=60, deadline=None)
 def test_decode_odometry_of_rclpy_messages(stamp, tw, frame, child):
     m = Odometry()
@@ -124,7 +126,7 @@ def test_decode_odometry_of_rclpy_messages(stamp, tw, frame, child):
     assert wire.decode_odometry(rclpy_ser.serialize_message(m)) == (stamp, frame, child, tuple(tw))
 
 
-@given(stamps, st.lists(finite, min_size=6, max_size=6), text)
+@given(valid_stamps, st.lists(finite, min_size=6, max_size=6), text)
 @settings(max_examples=40, deadline=None)
 def test_decode_imu_and_wrench_of_rclpy_messages(stamp, v, frame):
     m = Imu()
@@ -249,7 +251,7 @@ def test_fast_decoders_agree_with_the_readable_ones_on_any_bytes(data, which):
     assert _outcome(fast, payload) == _outcome(slow, payload)
 
 
-@given(st.lists(text, max_size=5), st.data(), stamps, text)
+@given(st.lists(text, max_size=5), st.data(), valid_stamps, text)
 @settings(max_examples=100, deadline=None)
 def test_fast_decoders_agree_on_real_messages_and_their_truncations(names, data, stamp, frame):
     m = JointState(name=names)
@@ -268,3 +270,29 @@ def test_fast_decoders_agree_on_real_messages_and_their_truncations(names, data,
         raw = rclpy_ser.serialize_message(msg)
         assert fast(raw) == slow(raw)
         assert _outcome(fast, raw[:len(raw) - cut]) == _outcome(slow, raw[:len(raw) - cut])
+
+
+@pytest.mark.parametrize('nanosec, accepted', [(999_999_999, True), (1_000_000_000, False),
+                                               (2**32 - 1, False)])
+def test_a_stamp_outside_builtin_interfaces_time_is_refused(nanosec, accepted):
+    """nanosec must be below 1e9: 2**31 - 1 s and 2**32 - 1 ns, normalised, is 2**31 + 3 s,
+    which no answer's int32 seconds can carry (a review's reproducer crashed two nodes)."""
+    msgs = [Odometry(), Imu(), JointState(name=['a'], velocity=[1.0]), WrenchStamped()]
+    for msg, (fast, slow) in zip(msgs, PAIRS):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 2**31 - 1, nanosec
+        raw = rclpy_ser.serialize_message(msg)
+        for decode in (fast, slow):                 # slow: _Reader, as big-endian data is
+            if accepted:
+                assert decode(raw)[0] == (2**31 - 1, nanosec)
+            else:
+                with pytest.raises(wire.WireError, match='nanosec'):
+                    decode(raw)
+
+
+def test_time_of_refuses_what_int32_seconds_cannot_hold():
+    assert wire.time_of(-1) == (-1, 999_999_999)
+    assert wire.time_of((2**31 - 1) * 10**9 + 999_999_999) == (2**31 - 1, 999_999_999)
+    with pytest.raises(wire.WireError, match='int32'):
+        wire.time_of(2**31 * 10**9)
+    with pytest.raises(wire.WireError, match='int32'):
+        wire.time_of(-2**31 * 10**9 - 1)

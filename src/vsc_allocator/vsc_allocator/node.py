@@ -62,7 +62,10 @@ Safety:
 * Invalid input never reaches the brakes: a message with NaN/inf in a used field, a
   JointState with an unknown ``wheel_*``/``steer_*`` name, duplicate names, mismatched
   array lengths or missing wheels/steer joints is rejected, counted (``rejected``) and
-  logged (throttled); the last good state stays. A rejected wrench is answered with the
+  logged (throttled per topic); the last good state stays. So is an odometry or joint
+  state stamped more than ``watchdog_timeout`` ahead of the node clock (a publisher on
+  another clock, a corrupted stamp: taken, it would make every real state after it look
+  like the previous run's). A rejected wrench is answered with the
   last good request (zero if none), and it does not feed the watchdog, so a stream of bad
   wrenches ends in zero torque after the timeout. Other joint names (e.g.
   ``steering_wheel``) are ignored.
@@ -99,8 +102,9 @@ from sensor_msgs.msg import JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for, starts_new_run, warn_if_clock_stands)
+                                  LogThrottle, ahead_of_clock, by_prefix, declare,
+                                  declare_vehicle, declare_writable, joint_indices, main_for,
+                                  starts_new_run, warn_if_clock_stands)
 
 from vsc_allocator.actuator import ACTUATOR_SPECS, ActuatorParams
 from vsc_allocator.allocation import ALLOCATION_SPECS, AllocationParams, AllocatorCar
@@ -133,16 +137,11 @@ def _joint_layout(names: list[str]) -> tuple[tuple[int, int], tuple[int, ...]] |
     """Indices of steer_fl, steer_fr and the wheels in a JointState's names, or the reason
     the names are refused (duplicates, unknown wheel/steer joints, missing ones). Other
     joints (e.g. ``steering_wheel``) are ignored."""
-    if len(set(names)) != len(names):
-        return 'duplicate joint names'
     unknown = [n for n in names if n.startswith(('wheel_', 'steer_')) and n not in _KNOWN_JOINTS]
-    if unknown:
+    if unknown and len(set(names)) == len(names):
         return f'unknown wheel/steer joint(s) {", ".join(unknown)}'
-    index = {n: i for i, n in enumerate(names)}
-    missing = [n for n in (*interface.STEER_JOINTS, *interface.WHEELS) if n not in index]
-    if missing:
-        return f'missing {", ".join(missing)}'
-    return (index['steer_fl'], index['steer_fr']), tuple(index[n] for n in interface.WHEELS)
+    found = joint_indices(names, (*interface.STEER_JOINTS, *interface.WHEELS))
+    return found if isinstance(found, str) else (found[:2], found[2:])
 
 
 def _finite(*values: float) -> bool:
@@ -178,6 +177,7 @@ class AllocatorNode(Node):
         # the wrench stream, supervised on the node clock
         self._watch = Watchdog(int(round(values['watchdog_timeout'] * 1e9)))
         self.rejected = {'wrench': 0, 'joint_states': 0, 'odom': 0}
+        self._log_due = LogThrottle(5.0).due
         self.answered = 0
         self.unmatched = 0          # wrenches answered with a state of another stamp
         self._odom: deque[tuple[int, float, float, float]] = deque(maxlen=_BUFFER)
@@ -275,6 +275,8 @@ class AllocatorNode(Node):
             self._reject('odom', 'non-finite twist')
             return
         ns = wire.stamp_ns(stamp)
+        if self._from_future('odom', ns):
+            return
         self._odom.append((ns, u, v, r))
         self._follow_time(ns)
         self._try_answer()
@@ -311,10 +313,26 @@ class AllocatorNode(Node):
             self._reject('joint_states', reason)
             return
         ns = wire.stamp_ns(stamp)
+        if self._from_future('joint_states', ns):
+            return
         self._joints.append((ns, steer, omegas))
         self._follow_time(ns)
         self._try_answer()
         self._answer_while_tripped()
+
+    def _from_future(self, topic: str, ns: int) -> bool:
+        """Whether a state message stamped ``ns`` is refused as ahead of the node clock by
+        more than ``watchdog_timeout`` (the clock is asked only when ``ns`` jumps that far
+        past the newest state)."""
+        newest, timeout = self._newest_ns, self._watch.timeout_ns
+        if newest is not None and ns - newest <= timeout:
+            return False
+        ahead = ahead_of_clock(self, ns, timeout)
+        if ahead is None:
+            return False
+        self._reject(topic, f'stamped {ns * 1e-9:.3f} s, {ahead * 1e-9:.3f} s ahead of the node '
+                            f'clock (more than watchdog_timeout {timeout * 1e-9:g} s)')
+        return True
 
     def _follow_time(self, ns: int) -> None:
         """After a state message stamped ``ns`` was buffered: if it completes a state (the
@@ -440,6 +458,11 @@ class AllocatorNode(Node):
                 return
             self.unmatched += 1
             odom, joints = self._odom[-1], self._joints[-1]
+            if self._log_due('unmatched'):
+                self.get_logger().warning(
+                    f'the state of the wrench stamped {wire.stamp_ns(stamp) * 1e-9:.3f} s did '
+                    f'not come: answered with the newest, {odom[0] * 1e-9:.3f} s; '
+                    f'{self.unmatched} so far')
         _, u, v, r = odom
         joints_ns, steer, omegas = joints
         res = self.chain.step(ur, uv, steer, u, v, r, omegas, omega_time=joints_ns * 1e-9)
@@ -448,9 +471,9 @@ class AllocatorNode(Node):
 
     def _reject(self, topic: str, reason: str) -> None:
         self.rejected[topic] += 1
-        self.get_logger().warning(
-            f'rejected a {topic} message ({reason}); {self.rejected[topic]} so far',
-            throttle_duration_sec=5.0)
+        if self._log_due(topic):
+            self.get_logger().warning(
+                f'rejected a {topic} message ({reason}); {self.rejected[topic]} so far')
 
     # ---- outputs --------------------------------------------------------------------------
     def _publish(self, stamp: tuple[int, int], torques: tuple[float, ...], achieved: float,
@@ -471,7 +494,13 @@ class AllocatorNode(Node):
             throttle_duration_sec=5.0)
         self.chain.reset()
         self._request = (0.0, 0.0)
-        self._publish(divmod(now_ns, 1_000_000_000), (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+        try:
+            stamp = wire.time_of(now_ns)
+        except wire.WireError as err:               # a /clock beyond 2038 (or set there)
+            self.get_logger().error(f'cannot stamp the zero brake torque: the node clock {err}',
+                                    throttle_duration_sec=5.0)
+            return
+        self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -25,7 +25,14 @@ Uv is the paper's lateral force demand: informational, no actuator of this stack
 
 Synchronisation: a small synchroniser keyed by stamp fires once per stamp when it holds all
 three messages; messages for stamps not newer than the last complete set are dropped (and
-counted), and incomplete older sets are discarded when a newer set completes. dt is the
+counted, ``late``), and incomplete older sets are discarded when a newer set completes
+(``incomplete``); both are logged (throttled). A message stamped more than
+``controller.state_timeout`` ahead of the node clock is dropped before the synchroniser
+(counted, ``future``, and logged): a state from the future would make every real state after
+it late. A joint state that is not the plant's (no ``steering_wheel``, a name given twice,
+positions or velocities not one per name: another publisher on the topic, or a broken one)
+is ignored before the synchroniser too (``ignored_joints``), so it cannot complete a set in
+place of the plant's. dt is the
 difference of consecutive stamps; the first step, and the first after a gap longer than
 ``controller.state_timeout`` or a refused state, does not integrate (adaptation, integral).
 
@@ -43,7 +50,7 @@ On the wire: the three inputs are subscribed raw and decoded by :mod:`vsc_plant.
 the fields above); the outputs are published as bytes built from templates. Bytes that are
 not a well-formed message of the topic's type are refused and counted as ``bad_input``.
 
-Bad input: a NaN/inf in any used field, a missing ``steering_wheel`` entry, frames other than
+Bad input: a NaN/inf in any used field, frames other than
 ``odom`` -> ``base_link`` (odometry) and ``base_link`` (IMU), or a state whose
 stamp is older than ``controller.state_timeout`` relative to the node's clock (sim time by
 default), is answered with a zero wrench, r_d = v_d = 0 and the held estimates; it is logged
@@ -88,8 +95,9 @@ from sensor_msgs.msg import Imu, JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  by_prefix, declare, declare_vehicle, declare_writable,
-                                  main_for, starts_new_run, warn_if_clock_stands)
+                                  LogThrottle, ahead_of_clock, by_prefix, declare,
+                                  declare_vehicle, declare_writable, joint_indices, main_for,
+                                  starts_new_run, warn_if_clock_stands)
 
 from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
                                  ControllerOutput, make_controller, registered)
@@ -203,12 +211,15 @@ class ControllerNode(Node):
         self._prev_ns: int | None = None
         self._last = ControllerOutput.zero()
         self.counts = {'steps': 0, 'bad_input': 0, 'bad_frame': 0, 'stale': 0, 'gap': 0,
-                       'bad_output': 0, 'timeout': 0, 'new_run': 0}
+                       'bad_output': 0, 'timeout': 0, 'new_run': 0, 'future': 0,
+                       'ignored_joints': 0}
+        self._log_due = LogThrottle(5.0).due
+        self._joint_layouts: dict[tuple[str, ...], int | str] = {}
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs',
             lambda: {**self.counts, 'late': self._sync.late, 'incomplete': self._sync.incomplete},
             faults=('bad_input', 'bad_frame', 'stale', 'gap', 'bad_output', 'timeout', 'late',
-                    'incomplete'),
+                    'incomplete', 'future', 'ignored_joints'),
             active=lambda: ('no complete state: zero wrench' if self._watch.tripped else None))
 
         self._pub_wrench = self.create_publisher(WrenchStamped, interface.WRENCH, STREAM_QOS)
@@ -278,9 +289,14 @@ class ControllerNode(Node):
             f'(controller.state_timeout {self._timeout_ns * 1e-9:g} s): zero output',
             throttle_duration_sec=5.0)
         self._prev_ns = None                        # restart the integrations afterwards
+        try:
+            stamp = wire.time_of(now_ns)
+        except wire.WireError as err:               # a /clock beyond 2038 (or set there)
+            self.get_logger().error(f'cannot stamp the zero wrench: the node clock {err}',
+                                    throttle_duration_sec=5.0)
+            return
         last_out = self._last
-        self._publish(divmod(now_ns, 1_000_000_000),
-                      ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
+        self._publish(stamp, ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
 
     @property
     def dropped(self) -> dict[str, int]:
@@ -290,24 +306,80 @@ class ControllerNode(Node):
     # ---- input --------------------------------------------------------------------------
     def _receiver(self, slot: int, decode: Callable[[bytes], tuple], topic: str
                   ) -> Callable[[bytes], None]:
+        joints = topic == interface.JOINT_STATES
+        watch = self._watch
+
         def on_message(data: bytes) -> None:
             try:
                 msg = decode(data)
             except wire.WireError as err:
                 self.counts['bad_input'] += 1
-                self.get_logger().warning(f'refused a malformed {topic} message ({err})',
-                                          throttle_duration_sec=5.0)
+                if self._log_due(('malformed', topic)):
+                    self.get_logger().warning(f'refused a malformed {topic} message ({err}); '
+                                              f"{self.counts['bad_input']} bad inputs so far")
+                return
+            if joints and not self._plant_joints(msg):
                 return
             key = wire.stamp_ns(msg[0])
             sync = self._sync
             last, runs = sync.last, sync.new_runs
+            if last is None or key - last > watch.timeout_ns:    # a jump ahead: the clock?
+                ahead = ahead_of_clock(self, key, watch.timeout_ns)
+                if ahead is not None:
+                    return self._drop_future(topic, key, ahead)
+            late, incomplete = sync.late, sync.incomplete
             complete = sync.add(key, slot, msg)
+            if sync.late != late or sync.incomplete != incomplete:
+                self._log_dropped(topic, key)
             if complete is not None:
                 new_run = sync.new_runs != runs
                 if new_run:
                     self._new_run(last, key)
                 self._step(key, *complete, new_run=new_run)
         return on_message
+
+    def _plant_joints(self, msg: tuple) -> bool:
+        """Whether a decoded joint state can be the plant's: ``steering_wheel`` named once,
+        positions and velocities one per name. Else it is ignored, counted and logged."""
+        names, position, velocity = msg[2], msg[3], msg[4]
+        key = tuple(names)
+        layout = self._joint_layouts.get(key)
+        if layout is None:                  # a name list not seen before: check it once
+            if len(self._joint_layouts) > 16:
+                self._joint_layouts.clear()
+            found = joint_indices(names, (interface.STEERING_WHEEL,))
+            layout = self._joint_layouts[key] = found if isinstance(found, str) else found[0]
+        if isinstance(layout, str):
+            reason = layout
+        elif len(position) != len(names) or len(velocity) != len(names):
+            reason = (f'{len(names)} names, {len(position)} positions and {len(velocity)} '
+                      'velocities')
+        else:
+            return True
+        self.counts['ignored_joints'] += 1
+        if self._log_due('ignored_joints'):
+            self.get_logger().warning(
+                f'ignored a {interface.JOINT_STATES} message ({reason}): not the plant\'s, '
+                f"which names {interface.STEERING_WHEEL!r} once with a position and a velocity; "
+                f"{self.counts['ignored_joints']} so far")
+        return False
+
+    def _drop_future(self, topic: str, key: int, ahead: int) -> None:
+        self.counts['future'] += 1
+        if self._log_due('future'):
+            self.get_logger().warning(
+                f'dropped a {topic} message stamped {key * 1e-9:.3f} s, {ahead * 1e-9:.3f} s '
+                f'ahead of the node clock (more than controller.state_timeout '
+                f"{self._timeout_ns * 1e-9:g} s); {self.counts['future']} so far")
+
+    def _log_dropped(self, topic: str, key: int) -> None:
+        sync = self._sync
+        if self._log_due('dropped'):
+            self.get_logger().warning(
+                f'synchroniser: {sync.late} messages dropped as late (not newer than the last '
+                f'state answered, {(sync.last or 0) * 1e-9:.3f} s; the latest a {topic} '
+                f'stamped {key * 1e-9:.3f} s) and {sync.incomplete} incomplete states '
+                'discarded so far')
 
     def _new_run(self, last: int, key: int) -> None:
         """A complete state stamped well before the last one answered (a restarted plant, a
@@ -327,11 +399,8 @@ class ControllerNode(Node):
     def _input(self, key: int, odom: tuple, imu: tuple, js: tuple) -> ControllerInput | None:
         """The controller's input from decoded odometry, IMU and joint state, or None."""
         _, _, names, position, velocity, _ = js
-        try:
-            i = names.index(interface.STEERING_WHEEL)
-            sw, sw_rate = position[i], velocity[i]
-        except (ValueError, IndexError):
-            return None
+        i = names.index(interface.STEERING_WHEEL)           # there once (_plant_joints)
+        sw, sw_rate = position[i], velocity[i]
         u, v, _, _, _, r = odom[3]                # twist: linear x y z, angular x y z
         ax, ay, _ = imu[3]                        # linear acceleration
         inp = ControllerInput(key * 1e-9, u, v, r, sw / self._ratio, sw_rate / self._ratio,

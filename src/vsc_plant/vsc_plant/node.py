@@ -80,8 +80,8 @@ from vsc_plant import interface as itf
 from vsc_plant import wire
 from vsc_plant.driver import SPEED_SPECS, STEER_SPECS, SteerInput
 from vsc_plant.paramspec import ParameterError, ParamSpec
-from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, declare, declare_vehicle,
-                                  main_for)
+from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, LogThrottle, declare,
+                                  declare_vehicle, main_for)
 from vsc_plant.sim import SIM_SPECS, PlantSim, SimConfig
 from vsc_plant.vehicle import G
 
@@ -156,6 +156,7 @@ class PlantNode(Node):
         self.done = Future()
         self.misses = 0          # lockstep answers that did not come in time
         self.rejected = 0        # brake messages refused (bad content or stale stamp)
+        self._log_due = LogThrottle(1.0).due    # per kind of refusal: content, stamp
         self.k = 0               # control periods completed
         self._awaiting: int | None = None    # stamp [ns] whose brake answer we wait for
         self._sent_wall = 0.0
@@ -296,9 +297,10 @@ class PlantNode(Node):
                                       throttle_duration_sec=1.0)
         return torques  # type: ignore[return-value]
 
-    def _refuse_brake(self, reason: str) -> None:
+    def _refuse_brake(self, reason: str, kind: str = 'content') -> None:
         self.rejected += 1
-        self.get_logger().warning(f'brake torque refused: {reason}', throttle_duration_sec=1.0)
+        if self._log_due(kind):
+            self.get_logger().warning(f'brake torque refused: {reason}; {self.rejected} so far')
         return None
 
     def _on_brake(self, data: bytes) -> None:
@@ -318,10 +320,8 @@ class PlantNode(Node):
             # newest wins, by stamp: an answer older than the one applied (stamps going
             # backwards) or to a state not published yet (a jump ahead) is refused
             if stamp < self._newest_stamp or self._awaiting is None or stamp > self._awaiting:
-                self.rejected += 1
-                self.get_logger().warning(
-                    f'brake torque refused: stamp {stamp * 1e-9:.3f} s is older than the one '
-                    'applied or newer than the last state', throttle_duration_sec=1.0)
+                self._refuse_brake(f'stamp {stamp * 1e-9:.3f} s is older than the one applied '
+                                   'or newer than the last state', 'stamp')
                 return
             self._newest = torques
             self._newest_stamp = stamp
@@ -334,7 +334,11 @@ class PlantNode(Node):
                     self._prepared = (self.k, self.state_messages())
         else:
             if self._awaiting is None or stamp != self._awaiting:
-                self.rejected += 1      # an answer to another step (late, or a foreign node)
+                # an answer to another step (late, answered twice, or a foreign node)
+                awaited = ('no state' if self._awaiting is None
+                           else f'the state of {self._awaiting * 1e-9:.3f} s')
+                self._refuse_brake(f'stamp {stamp * 1e-9:.3f} s does not answer the state '
+                                   f'awaited ({awaited})', 'stamp')
                 return
             self.sim.set_brake(torques)
             self._step_and_publish()

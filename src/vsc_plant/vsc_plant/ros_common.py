@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import rclpy
@@ -208,6 +209,52 @@ def starts_new_run(newest_ns: int | None, ns: int, tolerance_ns: int) -> bool:
     out of order, not a new run.
     """
     return newest_ns is not None and newest_ns - ns > tolerance_ns
+
+
+def joint_indices(names: Sequence[str], wanted: Sequence[str]) -> tuple[int, ...] | str:
+    """Indices of the joints ``wanted`` in a JointState's ``names``, or why the names are
+    refused: a name given twice (which of the two is meant?), or one of ``wanted`` missing."""
+    if len(set(names)) != len(names):
+        return 'duplicate joint names'
+    index = {n: i for i, n in enumerate(names)}
+    missing = [n for n in wanted if n not in index]
+    if missing:
+        return f'missing {", ".join(missing)}'
+    return tuple(index[n] for n in wanted)
+
+
+def ahead_of_clock(node: Node, ns: int, tolerance_ns: int) -> int | None:
+    """How far [ns] a message stamped ``ns`` is ahead of the node's clock if that is more
+    than ``tolerance_ns``, else None (also while the clock reads 0: no time to compare with).
+
+    A state from the future is no state of this run (a publisher on another clock, a
+    corrupted stamp): taken, it would make every real state after it look late, or start a
+    new run when they come. Callers ask only when a stamp jumps more than the tolerance past
+    the newest one (a clock call costs about 2 us).
+    """
+    now = node.get_clock().now().nanoseconds
+    ahead = ns - now
+    return ahead if now > 0 and ahead > tolerance_ns else None
+
+
+class LogThrottle:
+    """``due(key)`` is True at most once per ``period_s`` of wall time for each key.
+
+    rclpy's ``throttle_duration_sec`` throttles a call site, not a message: one line that
+    logs the refusals of every topic would hide the other topics' for the period after one.
+    Keys are few and fixed (a topic, a kind of refusal).
+    """
+
+    def __init__(self, period_s: float = 5.0) -> None:
+        self.period_s = period_s
+        self._next: dict[Any, float] = {}
+
+    def due(self, key: Any) -> bool:
+        now = time.monotonic()
+        if now < self._next.get(key, -math.inf):
+            return False
+        self._next[key] = now + self.period_s
+        return True
 
 
 class Watchdog:
@@ -443,6 +490,10 @@ def warn_if_clock_stands(node: Node, now_ns: int, what: str) -> None:
             'stay inactive until /clock comes; publish /clock, or -p use_sim_time:=false')
 
 
+#: the last time builtin_interfaces/Time can hold (int32 seconds) [ns]
+_LAST_TIME_NS = 2**31 * 1_000_000_000 - 1
+
+
 class DiagnosticsReporter:
     """Publishes a node's fault counters on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 
@@ -478,8 +529,9 @@ class DiagnosticsReporter:
         from diagnostic_msgs.msg import DiagnosticArray
 
         msg = DiagnosticArray(status=[self.status()])
-        ns = self._stamp_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(max(ns, 0), 1_000_000_000)
+        # a clock outside builtin_interfaces/Time (negative, past 2038) stamps the nearest end
+        ns = min(max(self._stamp_ns(), 0), _LAST_TIME_NS)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         self._pub.publish(msg)
 
     def status(self) -> Any:

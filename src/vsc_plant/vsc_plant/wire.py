@@ -19,7 +19,9 @@ rosbags' ``serialize_cdr`` byte for byte (tested), and a bag of a run is determi
 Encoders keep a template of their message (frame ids and joint names fixed at construction)
 and overwrite the stamp and the numbers in place. Decoders read any well-formed message of
 the type from any publisher (other frame ids, other joint names) and raise
-:class:`WireError` for anything else: truncated data, lengths past the end, bad UTF-8.
+:class:`WireError` for anything else: truncated data, lengths past the end, bad UTF-8, a
+stamp whose nanosec is not below 1e9 (builtin_interfaces/Time's range; such a stamp has no
+unique time, and normalised it may not fit the int32 seconds of an answer).
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from typing import Any, Sequence
 LITTLE = b'\x00\x01\x00\x00'
 
 _TIME = struct.Struct('<iI')
+NS_PER_S = 1_000_000_000
 
 
 class WireError(ValueError):
@@ -198,7 +201,10 @@ class _Reader:
 
     def time(self) -> tuple[int, int]:
         at = self._take(4, 8)
-        return struct.unpack_from(self.e + 'iI', self.data, at)
+        sec, nsec = struct.unpack_from(self.e + 'iI', self.data, at)
+        if nsec >= NS_PER_S:
+            raise _bad_nanosec(nsec)
+        return sec, nsec
 
     def u32(self) -> int:
         return struct.unpack_from(self.e + 'I', self.data, self._take(4, 4))[0]
@@ -239,7 +245,24 @@ class _Reader:
 
 
 def stamp_ns(stamp: tuple[int, int]) -> int:
-    return stamp[0] * 1_000_000_000 + stamp[1]
+    return stamp[0] * NS_PER_S + stamp[1]
+
+
+def time_of(ns: int) -> tuple[int, int]:
+    """(sec, nanosec) of a time in nanoseconds, as builtin_interfaces/Time holds it.
+
+    WireError if the seconds do not fit the message's int32 (a clock beyond 2038-01-19 on the
+    Unix epoch, or a /clock that a publisher set there): such a time cannot be stamped.
+    """
+    sec, nsec = divmod(ns, NS_PER_S)
+    if not -2**31 <= sec < 2**31:
+        raise WireError(f'{ns * 1e-9:.9g} s does not fit builtin_interfaces/Time '
+                        '(int32 seconds)')
+    return sec, nsec
+
+
+def _bad_nanosec(nsec: int) -> WireError:
+    return WireError(f'stamp nanosec {nsec} is not below 1e9 (builtin_interfaces/Time)')
 
 
 # Readable decoders: any byte order, every field through _Reader. The public decoders below
@@ -306,6 +329,8 @@ def _header(data: bytes) -> tuple[tuple[int, int], str, int]:
     end = 16 + n
     if end > len(data):
         raise WireError('message truncated')
+    if nsec >= NS_PER_S:
+        raise _bad_nanosec(nsec)
     return (sec, nsec), _text(data, 16, n), end
 
 
