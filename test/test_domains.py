@@ -82,8 +82,14 @@ def test_evaluation_workers_claim_their_domains_unless_one_is_given(lock_dir, mo
     assert not set(again) & set(ids)                # held: a second evaluation gets others
     for c in claims + more:
         c.release()
-    monkeypatch.setenv('ROS_DOMAIN_ID', '99')
-    assert jobs.worker_domains(3) == ([98, 99, 100], [])  # as given, within 1..100
+    monkeypatch.setenv('ROS_DOMAIN_ID', '177')
+    assert jobs.worker_domains(3) == ([177, 178, 179], [])  # as given, not moved into 1..100
+    monkeypatch.setenv('ROS_DOMAIN_ID', '231')
+    with pytest.raises(ValueError, match='ids 231-233 outside 0-232'):
+        jobs.worker_domains(3)
+    monkeypatch.setenv('ROS_DOMAIN_ID', 'x')
+    with pytest.raises(ValueError, match="'x' is not a ROS domain id"):
+        jobs.worker_domains(1)
 
 
 def test_a_given_id_is_held_so_that_claims_skip_it(lock_dir):

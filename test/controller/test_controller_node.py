@@ -604,3 +604,36 @@ def test_dropped_states_are_logged(harness, capfd):
     harness.spin_until(lambda: harness.ctl.dropped['late'] == 3, 2.0)
     err = capfd.readouterr().err
     assert 'messages dropped as late' in err and err.count('dropped as late') == 1
+
+
+def test_a_car_of_another_mass_is_accepted_when_its_masses_add_up(ros_context):
+    """vehicle.mass must be sprung + unsprung masses; the controller did not declare the
+    latter, so no mass but the preset's could be given to it (vsc_run refused every run)."""
+    car = load_preset('sedan')
+    sprung = 1300.0 - car.unsprung_mass_front - car.unsprung_mass_rear
+    ctl = ControllerNode(context=ros_context, parameter_overrides=overrides(
+        vehicle__mass=1300.0, vehicle__sprung_mass=sprung))
+    try:
+        assert ctl.model.mass == 1300.0
+    finally:
+        ctl.destroy_node()
+    with pytest.raises(ParameterError, match="'vehicle.mass'"):
+        ControllerNode(context=ros_context, parameter_overrides=overrides(vehicle__mass=1300.0))
+
+
+def test_a_number_set_as_text_is_refused_with_the_yaml_hint(harness):
+    """``ros2 param set /controller lyapunov.d_r 2e5`` sends the string '2e5' (YAML 1.1 has
+    no float without a dot): refused, and the reply says how to write it."""
+    result = harness.ctl.set_parameters([Parameter('lyapunov.d_r', value='2e5')])[0]
+    assert not result.successful
+    assert "'2e5'" in result.reason and '2.0e+5' in result.reason
+
+
+@pytest.mark.parametrize('harness', [{'controller__type': 'pi'}], indirect=True)
+def test_a_change_of_another_kinds_gains_is_refused(harness):
+    """A pi controller stored and logged lyapunov.d_r = 2e5 as changed, and nothing changed."""
+    result = harness.ctl.set_parameters([Parameter('lyapunov.d_r', value=2.0e5)])[0]
+    assert not result.successful and 'lyapunov.d_r: not used by' in result.reason
+    assert harness.ctl.get_parameter('lyapunov.d_r').value != 2.0e5
+    kp = harness.ctl.get_parameter('pi.kp').value
+    assert harness.ctl.set_parameters([Parameter('pi.kp', value=kp * 2)])[0].successful

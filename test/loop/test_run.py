@@ -251,7 +251,7 @@ def test_a_parameter_name_no_node_declares_is_refused_before_the_run(tmp_path, d
 
 
 @pytest.mark.parametrize('sig, group', [('SIGINT', False), ('SIGTERM', False),
-                                        ('SIGINT', True)])
+                                        ('SIGHUP', False), ('SIGINT', True)])
 def test_a_signal_ends_the_run_and_the_bag_is_closed(tmp_path, ros_env, sig, group):
     """vsc_run spins a private context, which rclpy does not stop on a signal by itself.
     ``group``: Ctrl-C in a terminal, which signals the bag writer's child process too."""

@@ -29,6 +29,21 @@ from typing import IO, MutableMapping
 
 #: The ids :func:`claim` hands out.
 FIRST, LAST = 1, 100
+#: The largest id there is: Fast DDS's port for domain 233 would pass 65535 (7400 + 250 d).
+MAX_ID = 232
+
+
+def parse_id(text: str, count: int = 1) -> int:
+    """The domain id ``text`` names, checked to leave room for ``count`` ids from it (a run's
+    ``--domain-id``, the evaluation's workers); ValueError with the reason otherwise."""
+    try:
+        first = int(str(text).strip())
+    except ValueError:
+        raise ValueError(f'{text!r} is not a ROS domain id (0-{MAX_ID})') from None
+    if not 0 <= first <= MAX_ID + 1 - count:
+        span = f'ids {first}-{first + count - 1}' if count > 1 else f'id {first}'
+        raise ValueError(f'ROS domain {span} outside 0-{MAX_ID}')
+    return first
 #: Where the lock files live (one per id; they stay, only their locks come and go).
 LOCK_DIR = Path(tempfile.gettempdir()) / 'vsc_ros_domains'
 #: The environment variable that names an id a parent process holds for its children.

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from vsc_bringup.argtypes import at_least
 from vsc_bringup.dds import local_environment
 from vsc_bringup.jobs import Job, JobResult, run_jobs
 from vsc_plant.sim import BACKENDS
@@ -193,12 +194,14 @@ def evaluate(out: Path, *, workers: int = 2, vehicles: Sequence[str] = VEHICLES,
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='vsc_evaluate', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, help='output folder (default: bags/runs/evaluation_<time>)')
-    ap.add_argument('--workers', type=int, default=max(1, min(os.cpu_count() or 1, 8)))
+    ap.add_argument('--workers', type=at_least(1, int),
+                    default=max(1, min(os.cpu_count() or 1, 8)))
     ap.add_argument('--vehicles', nargs='+', choices=VEHICLES, default=list(VEHICLES))
     ap.add_argument('--controllers', nargs='+', choices=list(CONTROLLERS),
                     default=list(CONTROLLERS))
-    ap.add_argument('--paper-duration', type=float, default=10.0)
-    ap.add_argument('--amplitude-stride', type=int, default=1,
+    ap.add_argument('--paper-duration', type=at_least(0.0, strict=True), default=10.0,
+                    help='simulated time of the paper scenario runs [s] (> 0)')
+    ap.add_argument('--amplitude-stride', type=at_least(1, int), default=1,
                     help='run every n-th amplitude of the series only (quick looks)')
     ap.add_argument('--no-paper', action='store_true')
     ap.add_argument('--no-fmvss', action='store_true')
@@ -209,11 +212,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     local_environment(os.environ)
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = args.out or Path('bags') / 'runs' / f'evaluation_{stamp}'
-    failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
-                      controllers=args.controllers, paper_duration=args.paper_duration,
-                      amplitude_stride=args.amplitude_stride, paper=not args.no_paper,
-                      fmvss=not args.no_fmvss, backend=args.backend)
+    _exit_on_signals()
+    try:
+        failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
+                          controllers=args.controllers, paper_duration=args.paper_duration,
+                          amplitude_stride=args.amplitude_stride, paper=not args.no_paper,
+                          fmvss=not args.no_fmvss, backend=args.backend)
+    except ValueError as err:           # a ROS_DOMAIN_ID that leaves no room for the workers
+        print(f'vsc_evaluate: {err}', file=sys.stderr)
+        return 2
     return 0 if failed == 0 else 1
+
+
+def _exit_on_signals() -> None:
+    """SIGTERM and SIGHUP end the evaluation as Ctrl-C does, through its clean-up (the
+    workers stopped, their bags closed): by default Python dies at once and leaves the
+    workers running, writing bags."""
+    import signal
+
+    def leave(signum, frame) -> None:  # noqa: ANN001
+        raise SystemExit(128 + signum)
+    for sig in (signal.SIGTERM, getattr(signal, 'SIGHUP', None)):
+        if sig is not None:
+            signal.signal(sig, leave)
 
 
 if __name__ == '__main__':

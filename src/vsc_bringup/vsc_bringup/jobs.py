@@ -48,8 +48,11 @@ def worker_domains(workers: int) -> tuple[list[int], list[domains.Domain]]:
     given (not claimed); else ids claimed from :mod:`vsc_bringup.domains`, which no other
     run of this project on the machine uses."""
     given = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if given:
-        base = max(domains.FIRST, min(int(given), domains.LAST + 1 - workers))
+    if given:                   # as given: moved into 1..100 it would share the claimed ids
+        try:
+            base = domains.parse_id(given, workers)
+        except ValueError as err:
+            raise ValueError(f'ROS_DOMAIN_ID for {workers} workers: {err}') from None
         return list(range(base, base + workers)), []
     claims = []
     try:
@@ -107,29 +110,51 @@ def _run_workers(jobs: Sequence[Job], bag_root: Path, ids: list[int], env: dict[
     for proc, _ in procs:
         sel.register(proc.stdout, selectors.EVENT_READ)
     open_streams = len(procs)
-    while open_streams and time.monotonic() < deadline:
-        for key, _ in sel.select(timeout=1.0):
-            line = key.fileobj.readline()
-            if not line:
-                sel.unregister(key.fileobj)
-                open_streams -= 1
-                continue
-            data = json.loads(line)
-            job = jobs[data['index']]
-            result = JobResult(job, Path(data['bag']), data['ok'], data['wall_s'],
-                               data.get('summary', ''))
-            results[data['index']] = result
-            if on_done is not None:
-                on_done(result, len(results), len(jobs))
-    for proc, log in procs:
-        if proc.poll() is None:
-            proc.kill()
-        proc.wait()
-        log.close()
+    finished = False
+    try:
+        while open_streams and time.monotonic() < deadline:
+            for key, _ in sel.select(timeout=1.0):
+                line = key.fileobj.readline()
+                if not line:
+                    sel.unregister(key.fileobj)
+                    open_streams -= 1
+                    continue
+                data = json.loads(line)
+                job = jobs[data['index']]
+                result = JobResult(job, Path(data['bag']), data['ok'], data['wall_s'],
+                                   data.get('summary', ''))
+                results[data['index']] = result
+                if on_done is not None:
+                    on_done(result, len(results), len(jobs))
+        finished = not open_streams
+    finally:                # also on an interrupt or a signal: no worker outlives the batch
+        _end_workers(procs, exiting=finished)
     for i, job in enumerate(jobs):
         if i not in results:
             results[i] = JobResult(job, bag_root / job.name, False, 0.0, 'worker died or timed out')
     return [results[i] for i in range(len(jobs))]
+
+
+def _end_workers(procs: list, exiting: bool) -> None:
+    """Wait for the workers (``exiting``: they closed their output, their batch is done);
+    stop those still running (past the deadline, or the parent interrupted) with SIGTERM,
+    which ends a worker's run as a signal ends ``vsc_run`` (its bag closed) and then its
+    batch; SIGKILL after 15 s."""
+    for proc, _ in procs:
+        if exiting:
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        if proc.poll() is None:
+            proc.terminate()
+    for proc, log in procs:
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
 
 
 def _worker(batch_file: str) -> int:
@@ -142,10 +167,13 @@ def _worker(batch_file: str) -> int:
             result = run_scenario(['--cpu', 'none', *item['argv'], '--bag', item['bag'],
                                    '--progress', '0', '--domain-id', str(batch['domain'])])
             ok, summary = result.ok, result.summary().splitlines()[0]
+            stopped = result.stopped
         except Exception as err:  # noqa: BLE001 - report, go on with the next job
-            ok, summary = False, f'{type(err).__name__}: {err}'
+            ok, summary, stopped = False, f'{type(err).__name__}: {err}', False
         print(json.dumps({'index': item['index'], 'bag': item['bag'], 'ok': ok,
                           'wall_s': time.monotonic() - start, 'summary': summary}), flush=True)
+        if stopped:             # a signal ended the run: it ends the batch too
+            return 1
     return 0
 
 

@@ -75,6 +75,7 @@ import yaml
 
 from vsc_plant import interface as itf
 
+from . import argtypes
 from .bag.reader import mcap_path, read_metadata_yaml, read_run_parameters
 from .bag.writer import qos_profiles
 from .dds import local_environment
@@ -1424,7 +1425,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--ack-timeout', type=float, default=10.0, metavar='S',
                     help='at the end, wait at most S s until reliable subscribers have '
                     'acknowledged every message (default 10)')
-    ap.add_argument('--domain-id', type=int, help='ROS domain id (default: ROS_DOMAIN_ID)')
+    ap.add_argument('--domain-id', type=argtypes.domain_id,
+                    help='ROS domain id (default: ROS_DOMAIN_ID)')
     reg = ap.add_argument_group('controller regression')
     reg.add_argument('--regression', action='store_true',
                      help="replay the plant's topics into a live controller and allocator "
@@ -1444,10 +1446,12 @@ def build_parser() -> argparse.ArgumentParser:
                      metavar='[NODE:]NAME:=VALUE', help='parameter override (last layer)')
     reg.add_argument('--node-defaults', action='store_true',
                      help="start from the nodes' defaults, not the bag's stored parameters")
-    reg.add_argument('--step-timeout', type=float, default=2.0, metavar='S',
+    reg.add_argument('--step-timeout', type=argtypes.at_least(0.0, strict=True), default=2.0,
+                     metavar='S',
                      help='wall time to wait for the answers to one state (default 2)')
     reg.add_argument('--executor', choices=('events', 'single'), default='events')
-    reg.add_argument('--json', type=Path, metavar='FILE', help='also write the result as JSON')
+    reg.add_argument('--json', type=argtypes.new_file, metavar='FILE',
+                     help='also write the result as JSON')
     return ap
 
 

@@ -29,18 +29,18 @@ import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 
-from vsc_bringup import affinity, domains
+from vsc_bringup import affinity, argtypes, domains
 from vsc_bringup.dds import local_environment
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.sim import BACKENDS
-from vsc_plant.ros_common import (NAMES_CHECKED_ENV, StopOnSignals, make_executor,
-                                  spin_until_done, unknown_parameter_names)
+from vsc_plant.ros_common import (NAMES_CHECKED_ENV, RCLError, StopOnSignals, make_executor,
+                                  one_line, spin_until_done, unknown_parameter_names)
 
 EXECUTORS = ('events', 'single')
 CONTROLLERS = ('lyapunov', 'pi', 'none')
@@ -102,6 +102,9 @@ class RunResult:
     node_exits: dict[str, int] = field(default_factory=dict)
     #: why the bag could not be closed (its writer process died, the disk filled), if so
     bag_error: str = ''
+    #: a signal (SIGINT, SIGTERM, SIGHUP) ended the run; with ``duration`` 0 ("until
+    #: stopped") that is its end, so it still counts as completed
+    stopped: bool = False
 
     @property
     def ok(self) -> bool:
@@ -131,9 +134,15 @@ class RunResult:
         return '\n'.join(lines)
 
 
-#: Peak friction coefficient of the TNO 205/60 R15 set on a road of friction scale 1: the
-#: Magic Formula D/Fz = (a1 Fz + a2)/1000 is 0.907 at 2.2 kN and 0.882 at 3.8 kN.
+#: Lateral peak friction coefficient of the TNO 205/60 R15 set on a road of friction scale
+#: 1: the Magic Formula D/Fz = (a1 Fz + a2)/1000 is 0.907 at 2.2 kN and 0.882 at 3.8 kN. The
+#: controller's reference cap is a lateral acceleration: ``controller.mu`` is this times mu
+#: (its default, 0.9, is that for mu = 1).
 TYRE_PEAK_FRICTION = 0.9
+#: The longitudinal peak is higher, D/Fz = (b1 Fz + b2)/1000 = 1.08 at 2.2 kN and 1.05 at
+#: 3.8 kN: the allocator's force limit mu Fz is a brake force, so ``allocator.mu`` is this
+#: times mu (its default, 1.0, is that for mu = 1; slightly below the peak).
+TYRE_BRAKE_FRICTION = 1.0
 
 #: The loop's three nodes by their (default) node names, which are also their console scripts.
 NODE_NAMES = ('plant', 'controller', 'allocator')
@@ -143,9 +152,10 @@ def overrides_from_flags(args: argparse.Namespace) -> list[str]:
     """``-p name:=value`` pairs for the flags given (None = keep the scenario's value).
 
     ``--mu`` scales the tyres' peak forces in the plant and tells the controller and the
-    allocator the resulting friction coefficient (a perfect friction estimate, 0.9 mu for
-    this tyre set); override ``controller.mu`` / ``allocator.mu`` after ``--ros-args`` to study
-    a wrong estimate. ``--controller pi|none`` without ``--gains`` selects the ``tuned`` preset:
+    allocator the friction each assumes, as their defaults do for mu = 1: the controller the
+    lateral peak (:data:`TYRE_PEAK_FRICTION` mu), the allocator a brake-force limit
+    (:data:`TYRE_BRAKE_FRICTION` mu). So ``--mu 1.0`` is the default run. Override
+    ``controller.mu`` / ``allocator.mu`` after ``--ros-args`` to study a wrong estimate. ``--controller pi|none`` without ``--gains`` selects the ``tuned`` preset:
     the ``paper`` preset belongs to the Lyapunov law, the baselines run on the capped reference.
     """
     table = (('controller', 'controller.type'), ('gains', 'controller.preset'),
@@ -159,11 +169,26 @@ def overrides_from_flags(args: argparse.Namespace) -> list[str]:
         if value is not None:
             out += ['-p', f'{name}:={value}']
     if getattr(args, 'mu', None) is not None:
-        friction = round(TYRE_PEAK_FRICTION * args.mu, 6)
-        out += ['-p', f'controller.mu:={friction}', '-p', f'allocator.mu:={friction}']
+        out += ['-p', f'controller.mu:={round(TYRE_PEAK_FRICTION * args.mu, 6)}',
+                '-p', f'allocator.mu:={round(TYRE_BRAKE_FRICTION * args.mu, 6)}']
     if getattr(args, 'controller', None) in ('pi', 'none') and getattr(args, 'gains', None) is None:
         out += ['-p', 'controller.preset:=tuned']
     return out
+
+
+def check_mu_flag(mu: float | None) -> None:
+    """Refuse a ``--mu`` whose road scale or friction estimates (0.9 mu, 1.0 mu) are
+    outside the ranges of the plant's ``mu``, ``controller.mu`` and ``allocator.mu``
+    (0.05-2), naming the flag (the node's message named a parameter the user never set)."""
+    if mu is None:
+        return
+    low = 0.05 / min(TYRE_PEAK_FRICTION, TYRE_BRAKE_FRICTION, 1.0)
+    high = 2.0 / max(TYRE_PEAK_FRICTION, TYRE_BRAKE_FRICTION, 1.0)
+    if not low <= mu <= high:
+        raise ParameterError(f'--mu {mu:g}: must be in [{low:.4g}, {high:g}] (the plant\'s mu '
+                             f'range, and the friction {TYRE_PEAK_FRICTION} mu and '
+                             f'{TYRE_BRAKE_FRICTION} mu it gives the controller and the '
+                             'allocator within theirs, 0.05-2)')
 
 
 def ros_arguments(scenario: Path, overrides: Sequence[str], extra: Sequence[str]) -> list[str]:
@@ -203,9 +228,12 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
                **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes: list[rclpy.node.Node] = []
     recorder = None
+    stop = StopOnSignals()          # from here: a signal while building or matching ends the
+    stop.__enter__()                # run as one while it steps (the bag closed, nothing left)
     try:
         build_nodes(context, nodes, expected_subscribers=3)
         plant = nodes[0]
+        stop.on_signal = plant.request_stop
         params = {n.get_name(): _node_parameters(n) for n in nodes}
         recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
                             compression=compression, writer=bag_writer,
@@ -213,15 +241,15 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
         ex = make_executor(context, executor)
         for n in (*nodes, recorder):
             ex.add_node(n)
-        _wait_for_matches(ex, recorder, plant)
+        _wait_for_matches(ex, recorder, plant, should_stop=stop)
         # record after each answer, while the loop waits, not inside its latency
         plant.after_answer = recorder.poll
         start = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         timer = plant.create_timer(progress_s, lambda: _progress(plant, start, plant.duration),
                                    clock=wall) if progress_s > 0 else None
-        plant.start()
-        with StopOnSignals(on_signal=plant.request_stop) as stop:
+        if not stop.requested:
+            plant.start()
             spin_until_done(ex, plant.done, context, should_stop=stop)
         if stop.requested:
             print('vsc_run: stopped by a signal; closing the bag', file=sys.stderr)
@@ -230,8 +258,9 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
             timer.cancel()
         # let the answers to the last state reach the recorder
         _drain(ex, recorder)
-        result.completed = plant.done.done() and not stop.requested and \
-            (plant.duration == 0.0 or plant.sim.t >= plant.duration - 1e-9)
+        result.stopped = stop.requested
+        result.completed = (plant.duration == 0.0 and stop.requested and plant.k > 0) or (
+            plant.done.done() and not stop.requested and plant.reached_duration)
         result.sim_time, result.periods, result.misses = plant.sim.t, plant.k, plant.misses
         result.latencies, result.late_answers = list(plant.latencies), plant.late_answers
         result.skipped_ticks, result.lost_periods = plant.skipped_ticks, plant.lost_periods
@@ -240,6 +269,8 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.__exit__()
+        result.stopped = result.stopped or stop.requested
         if recorder is not None:
             _close_recorder(recorder, result)
         for n in nodes:
@@ -329,11 +360,13 @@ def recorder_matched(recorder, *, only: Sequence[str] | None = None,
     return True
 
 
-def _wait_for_matches(ex, recorder, plant, timeout: float = 15.0) -> None:
+def _wait_for_matches(ex, recorder, plant, timeout: float = 15.0,
+                      should_stop: Callable[[], bool] = lambda: False) -> None:
     """Spin until every recorded topic (but /diagnostics) has its publisher matched."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if recorder_matched(recorder, ignore=('/diagnostics',)) and plant.peers_ready():
+        if recorder_matched(recorder, ignore=('/diagnostics',)) and plant.peers_ready() \
+                or should_stop():
             return
         ex.spin_once(timeout_sec=0.01)
     print('vsc_run: not every topic matched within '
@@ -390,6 +423,8 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     rclpy.init(args=ros_args, context=context,
                **({'domain_id': domain_id} if domain_id is not None else {}))
     recorder = None
+    stop = StopOnSignals()          # from here: no node outlives a signal, even in start-up
+    stop.__enter__()
     try:
         recorder = Recorder(bag_dir=bag, context=context, compression=compression,
                             writer=bag_writer,
@@ -402,15 +437,17 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
             procs[name] = _start(name, cmd, env)
         # start the plant only once the recorder hears the controller and allocator
         deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and not recorder_matched(
+        while time.monotonic() < deadline and not stop.requested and not recorder_matched(
                 recorder, only=(itf.WRENCH, itf.REFERENCE, itf.ESTIMATE, itf.BRAKE_TORQUE)):
             ex.spin_once(timeout_sec=0.02)
+        if stop.requested:
+            raise KeyboardInterrupt     # the finally below ends the two nodes started
         procs['plant'] = _start('plant', _executable('plant') + ros_args
                                 + ['-p', 'expected_subscribers:=3'], env)
         # a bag alone says how it was made: every node's parameters, from its services
         stored: dict[str, Any] = {'ros_args': ros_args, 'processes': True}
         for name in NODE_NAMES:
-            params = fetch_parameters(recorder, ex, name)
+            params = None if stop.requested else fetch_parameters(recorder, ex, name)
             if params is not None:
                 stored[name] = params
             else:
@@ -418,30 +455,33 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
         recorder.store_parameters(stored)
         last = time.monotonic()
         never = rclpy.task.Future()
-        with StopOnSignals() as stop:
-            while procs['plant'].poll() is None and context.ok() and not stop.requested:
-                # spin in slices (spin_once would handle one message per call and fall behind)
-                ex.spin_until_future_complete(never, timeout_sec=0.05)
-                for name, cmd in commands.items():
-                    status = procs[name].poll()
-                    if status is not None and name not in result.node_exits \
-                            and not stop.requested:       # (Ctrl-C signals them too)
-                        result.node_exits[name] = status
-                        _report_exit(name, status, cmd, env)
-                if progress_s > 0 and time.monotonic() - last > progress_s:
-                    last = time.monotonic()
-                    counts = recorder.counts
-                    print(f'  {counts.get(itf.CLOCK, 0)} states recorded, '
-                          f'{counts.get(itf.WRENCH, 0)} wrenches, '
-                          f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
-                          f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
+        while procs['plant'].poll() is None and context.ok() and not stop.requested:
+            # spin in slices (spin_once would handle one message per call and fall behind)
+            ex.spin_until_future_complete(never, timeout_sec=0.05)
+            for name, cmd in commands.items():
+                status = procs[name].poll()
+                if status is not None and name not in result.node_exits \
+                        and not stop.requested:       # (Ctrl-C signals them too)
+                    result.node_exits[name] = status
+                    _report_exit(name, status, cmd, env)
+            if progress_s > 0 and time.monotonic() - last > progress_s:
+                last = time.monotonic()
+                counts = recorder.counts
+                print(f'  {counts.get(itf.CLOCK, 0)} states recorded, '
+                      f'{counts.get(itf.WRENCH, 0)} wrenches, '
+                      f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
+                      f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
         result.wall_time = time.monotonic() - start
         _drain(ex, recorder)          # the answers to the last state (at most 1 s)
-        result.completed = procs['plant'].poll() == 0 and not stop.requested
+        until_stopped = float(node_parameter(ros_args, 'duration', 10.0)) == 0.0
+        result.completed = (procs['plant'].poll() == 0 and not stop.requested) or (
+            until_stopped and stop.requested and recorder.counts.get(itf.CLOCK, 0) > 0)
         ex.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.__exit__()
+        result.stopped = stop.requested
         for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -634,7 +674,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help='executor of every node (default: events, the fastest)')
     ap.add_argument('--progress', type=float, default=5.0, metavar='S',
                     help='print progress every S wall seconds (0: never)')
-    ap.add_argument('--domain-id', type=int, help='ROS domain id (default: ROS_DOMAIN_ID)')
+    ap.add_argument('--domain-id', type=argtypes.domain_id,
+                    help=f'ROS domain id, 0-{domains.MAX_ID} (default: ROS_DOMAIN_ID)')
     ap.add_argument('--compression', choices=('none', 'zstd', 'lz4'), default='none',
                     help='MCAP chunk compression of the bag')
     ap.add_argument('--bag-writer', choices=('process', 'inline'), default='process',
@@ -659,6 +700,7 @@ def run_scenario(argv: Sequence[str]) -> RunResult:
     """Parse ``vsc_run`` arguments and run; raises ParameterError for a refused value."""
     own, extra = split_ros_args(argv)
     args = build_parser().parse_args(own)
+    check_mu_flag(args.mu)
     scenario = scenario_path(args.scenario)
     ros_args = ros_arguments(scenario, overrides_from_flags(args), extra)
     bag = args.bag or default_bag_dir(args.scenario, args)
@@ -716,10 +758,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from vsc_bringup.bag.writer import BagError
     try:
         result = run_scenario(sys.argv[1:] if argv is None else argv)
-    except (ParameterError, BagError, OSError) as err:
-        # a refused parameter, or a bag folder that is not empty, not writable or full:
+    except (ParameterError, BagError, OSError, RCLError) as err:
+        # a refused parameter, rcl's refusal of the --ros-args (a malformed -p, a params file
+        # missing or not YAML), or a bag folder that is not empty, not writable or full:
         # said before anything runs
-        print(f'vsc_run: {err}', file=sys.stderr)
+        print(f'vsc_run: {one_line(err)}', file=sys.stderr)
         return 2
     print(result.summary())
     return 0 if result.ok else 1

@@ -42,6 +42,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from vsc_bringup.argtypes import at_least, domain_id, probability
 from vsc_bringup.dds import local_environment
 from vsc_bringup.domains import own_domain_id
 from vsc_plant import interface as itf
@@ -229,13 +230,15 @@ def soak(duration: float, rate: float, seed: int, bag: Path, domain_id: int | No
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='vsc_soak', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--duration', type=float, default=600.0, help='simulated time [s]')
-    ap.add_argument('--rate', type=float, default=0.01, help='probability of a fault per step')
-    ap.add_argument('--loss-rate', type=float, default=1e-4,
+    ap.add_argument('--duration', type=at_least(0.0, strict=True), default=600.0,
+                    help='simulated time [s]')
+    ap.add_argument('--rate', type=probability, default=0.01,
+                    help='probability of a fault per step')
+    ap.add_argument('--loss-rate', type=probability, default=1e-4,
                     help='probability that a message on a link is dropped or delayed')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--bag', type=Path)
-    ap.add_argument('--domain-id', type=int,
+    ap.add_argument('--domain-id', type=domain_id,
                     help='ROS domain id (default: ROS_DOMAIN_ID, else one claimed for this run, '
                          'see vsc_bringup.domains)')
     args = ap.parse_args(argv)

@@ -69,8 +69,9 @@ Parameters (with descriptors; ``ros2 param describe`` shows unit and range):
 ``controller.state_timeout``, ``controller.mu``, ``reference.*``
 (:data:`vsc_controller.reference.REFERENCE_SPECS`), ``lyapunov.*``
 (:data:`vsc_controller.lyapunov.LYAPUNOV_SPECS`), ``pi.*`` (:data:`vsc_controller.pi.PI_SPECS`),
-and ``vehicle.preset``, ``vehicle.mass``, ``vehicle.yaw_inertia``, ``vehicle.a``,
-``vehicle.b``, ``vehicle.steering_ratio``. ``use_sim_time`` defaults to true. Parameter files:
+and ``vehicle.preset``, ``vehicle.mass`` (with ``vehicle.sprung_mass``,
+``vehicle.unsprung_mass_front`` and ``_rear``, which it must be the sum of), ``vehicle.yaw_inertia``,
+``vehicle.a``, ``vehicle.b``, ``vehicle.steering_ratio``. ``use_sim_time`` defaults to true. Parameter files:
 ``config/{lyapunov_paper,lyapunov_tuned,pi,none}.yaml`` in this package.
 
 Run-time changes (``ros2 param set``, the parameter services): ``controller.min_speed``,
@@ -79,7 +80,9 @@ are writable. A request is checked as a whole (ranges, and the kind's own cross-
 as ``lyapunov.cf_min < cf_max``) and refused with the reason, or applied between two control
 steps, all values at once (``set_parameters_atomically`` for several); the estimates and the
 integral are kept. ``controller.type``, ``controller.preset`` and ``vehicle.*`` are
-read-only: they define the controller, so change them by restarting the node.
+read-only: they define the controller, so change them by restarting the node. A change of
+another kind's gains (``lyapunov.*`` for a ``pi`` controller, say) is refused: it would be
+stored and logged as changed, and do nothing.
 """
 from __future__ import annotations
 
@@ -106,7 +109,10 @@ from vsc_controller.lyapunov import LYAPUNOV_SPECS, preset_values
 from vsc_controller.pi import PI_SPECS
 from vsc_controller.reference import REFERENCE_PRESETS, REFERENCE_SPECS, ReferenceParams
 
-VEHICLE_FIELDS = ('mass', 'yaw_inertia', 'a', 'b', 'steering_ratio')
+#: The design model's numbers, and the masses that ``mass`` must equal the sum of (declared
+#: so that a car of another mass can be given consistently, as to the plant and allocator).
+VEHICLE_FIELDS = ('mass', 'sprung_mass', 'unsprung_mass_front', 'unsprung_mass_rear',
+                  'yaw_inertia', 'a', 'b', 'steering_ratio')
 PRESET_NAMES = ('paper', 'tuned')
 
 
@@ -258,6 +264,16 @@ class ControllerNode(Node):
         if self.controller is not None and not self.controller.retunable:
             raise ParameterError(f'controller {self.kind!r} does not take run-time changes '
                                  '(it does not implement retune); restart the node')
+        if self.controller is not None:     # a change another kind's gains: no effect, refused
+            current = self.parameters.values()
+            idle = sorted(name for name, value in values.items()
+                          if name.startswith(('lyapunov.', 'pi.'))
+                          and not name.startswith(self.kind + '.') and current[name] != value)
+            if idle:
+                raise ParameterError(
+                    f"{', '.join(idle)}: not used by the running controller {self.kind!r} "
+                    '(controller.type is read-only: restart the node with the kind they '
+                    'belong to)')
 
         def apply() -> None:
             if self.controller is None:

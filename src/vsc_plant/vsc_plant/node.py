@@ -346,8 +346,13 @@ class PlantNode(Node):
             self.after_answer()
 
     # ---- stepping ----------------------------------------------------------------------
-    def _finished(self) -> bool:
+    @property
+    def reached_duration(self) -> bool:
+        """Whether simulation time has reached ``duration`` (> 0), to half an RK4 step."""
         return self.duration > 0.0 and self.sim.t >= self.duration - 0.5 * self.sim.config.dt
+
+    def _finished(self) -> bool:
+        return self.reached_duration
 
     def request_stop(self) -> None:
         """End at the next step (safe to call from a signal handler: only sets a flag)."""

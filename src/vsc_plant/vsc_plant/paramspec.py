@@ -66,7 +66,8 @@ class ParamSpec:
                     f'parameter {self.name!r}: {value!r} is not {self.range_text()}')
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f'parameter {self.name!r}: expected a number, got {value!r}')
+            raise ParameterError(f'parameter {self.name!r}: expected a number, got {value!r}'
+                                 + _yaml_hint(value))
         if kind is int:
             if not float(value).is_integer():
                 raise ParameterError(f'parameter {self.name!r}: expected an integer, got {value!r}')
@@ -123,3 +124,18 @@ def dataclass_specs_match(cls: type, specs: Sequence[ParamSpec]) -> None:
     if sorted(names) != sorted(spec_names):
         missing = sorted(set(names) ^ set(spec_names))
         raise ValueError(f'{cls.__name__} fields and specs differ: {missing}')
+
+
+def _yaml_hint(value: Any) -> str:
+    """Why a number may have come as text: YAML 1.1, which ``ros2 param set`` and rclpy's
+    parameter parsing use, reads ``2e5`` (no dot, no sign) as a string."""
+    if isinstance(value, str):
+        try:
+            number = float(value)
+        except ValueError:
+            return ''
+        return (f' (text: YAML reads {value} as a string; write it with a dot and a signed '
+                f'exponent, e.g. {number:.1e}, or as {number!r})'.replace('e+0', 'e+')
+                .replace('e-0', 'e-'))
+    return ''
+

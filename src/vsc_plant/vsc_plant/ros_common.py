@@ -24,11 +24,21 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from vsc_plant.paramspec import ParameterError, ParamSpec
+
+#: rcl's error as rclpy raises it, e.g. for ``--ros-args`` it cannot parse (a malformed
+#: ``-p``, a ``--params-file`` that is missing or not YAML): not exported by rclpy's API.
+RCLError = _rclpy.RCLError
+
+
+def one_line(err: BaseException) -> str:
+    """An error's message on one line (rcl's carry a second line: where in rcl it failed)."""
+    return ' '.join(part.strip() for part in str(err).splitlines() if part.strip())
 
 if TYPE_CHECKING:
     from vsc_plant.vehicle import VehicleParams
@@ -333,17 +343,19 @@ def spin_until_done(executor: rclpy.executors.Executor, done: Future | None = No
 
 
 class StopOnSignals:
-    """Context manager: SIGINT and SIGTERM set :attr:`requested` instead of killing the process.
+    """Context manager: SIGINT, SIGTERM and SIGHUP (the terminal closed) set :attr:`requested`
+    instead of killing the process.
 
     rclpy 7.1.6 shuts down only its default context on a signal; a program that spins a
     private context (``vsc_run``, the soak) uses this to end its loop and close its bag. An
     executor kept busy by a lockstep loop may not return from a spin slice, so the loop's own
-    node is told through ``on_signal`` (the plant ends at its next step).
+    node is told through ``on_signal`` (the plant ends at its next step), which may be set
+    after entering (a program that is still building its nodes).
     """
 
     def __init__(self, on_signal: Callable[[], None] | None = None) -> None:
         self.requested = False
-        self._on_signal = on_signal
+        self.on_signal = on_signal
         self._old: dict = {}
 
     def __call__(self) -> bool:
@@ -354,13 +366,14 @@ class StopOnSignals:
         # callback the executor is in. ``on_signal`` must be as light (e.g. a node's
         # request_stop, which its own callbacks act on).
         self.requested = True
-        if self._on_signal is not None:
-            self._on_signal()
+        if self.on_signal is not None:
+            self.on_signal()
 
     def __enter__(self) -> 'StopOnSignals':
         import signal
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
+        for sig in (signal.SIGINT, signal.SIGTERM, getattr(signal, 'SIGHUP', None)):
+            if sig is not None:
+                self._old[sig] = signal.signal(sig, self._handle)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -420,7 +433,8 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
 
     Exit status: 0 after a normal end or a signal, 1 when the node ended with an error (its
     ``done`` Future holds False: the plant's state became non-finite), 2 when a parameter was
-    refused (by the node, or by rclpy itself, e.g. a number for ``use_sim_time``). A name
+    refused (by the node, or by rclpy itself, e.g. a number for ``use_sim_time``), or rcl
+    refused the arguments (a malformed ``-p``, a missing or broken ``--params-file``). A name
     the node does not declare is logged as a warning (:func:`warn_undeclared`), unless
     :data:`NAMES_CHECKED_ENV` says the caller has checked the names.
     The node may expose ``done`` (a Future) to end by itself, e.g. after ``duration``.
@@ -434,7 +448,13 @@ def main_for(node_class: type, args: Sequence[str] | None = None,
     # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down under a running
     # callback (a publish then fails with "publisher's context is invalid"); this one lets
     # the node end between two callbacks (the plant at its next step).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as err:
+        print(f'[{node_class.__name__}] the arguments were refused: {one_line(err)}',
+              file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
     node = None
     status = 0
     try:
