@@ -420,3 +420,51 @@ def test_the_saturation_benchmark_records_the_stacks_own_messages(bench_module):
         assert (stamp.sec, stamp.nanosec) == (1, 0), topic
         if topic != interface.CLOCK:
             assert msg.header.frame_id in (interface.ODOM_FRAME, interface.BASE_FRAME), topic
+
+
+def test_a_stamp_far_past_the_clock_is_filed_at_the_last_one_and_a_bad_message_is_skipped(
+        ros_context, tmp_path):
+    """A review's findings: one odometry stamped in 2038 made the bag 68 years long (its
+    log time was its stamp), and one truncated odometry made every reader of the project
+    fail on the whole bag. The first is filed at the last stamp (counted); the second is
+    recorded as it came, and the readers skip and count it."""
+    from vsc_bringup.bag.reader import read_metadata_yaml, read_with_mcap
+    from vsc_bringup.signals import load_run
+    topics = {interface.CLOCK: 'rosgraph_msgs/msg/Clock', interface.ODOM: 'nav_msgs/msg/Odometry'}
+    executor = make_executor(ros_context)
+    recorder = Recorder(topics, bag_dir=tmp_path / 'run', context=ros_context)
+    feeder = rclpy.create_node('feeder', context=ros_context)
+    pubs = {t: feeder.create_publisher(message_class(ty), t, STREAM_QOS)
+            for t, ty in topics.items()}
+    executor.add_node(recorder)
+    executor.add_node(feeder)
+    clock, t = stamped('rosgraph_msgs/msg/Clock', 3)
+    good, _ = stamped('nav_msgs/msg/Odometry', 3)
+    future, _ = stamped('nav_msgs/msg/Odometry', 3)
+    future.header.stamp = Time(sec=2**31 - 2)
+    from rclpy.serialization import serialize_message
+    truncated = serialize_message(good)[:60]
+    try:
+        spin_until(executor, lambda: all(p.get_subscription_count() for p in pubs.values()),
+                   20.0, 'the recorder to match')
+        pubs[interface.CLOCK].publish(clock)
+        spin_until(executor, lambda: recorder.message_count == 1, 20.0, 'the clock')
+        for msg in (good, future, truncated):
+            pubs[interface.ODOM].publish(msg)
+        spin_until(executor, lambda: recorder.message_count == 4, 20.0, 'the odometry')
+        recorder.close()
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.destroy_node()
+        feeder.destroy_node()
+    assert recorder.fallback_counts == {interface.CLOCK: 0, interface.ODOM: 1}
+    meta = read_metadata_yaml(tmp_path / 'run')
+    assert meta['duration']['nanoseconds'] == 0 and meta['message_count'] == 4
+    with pytest.raises(Exception):
+        read_with_mcap(tmp_path / 'run')                 # strict by default
+    skipped: dict[str, int] = {}
+    messages = read_with_mcap(tmp_path / 'run', undecodable=skipped)
+    assert skipped == {interface.ODOM: 1}
+    assert [ns for ns, _m in messages[interface.ODOM]] == [t, t]
+    run = load_run(tmp_path / 'run')
+    assert any('1 message(s) that do not decode' in n for n in run.notes), run.notes

@@ -24,7 +24,11 @@ encapsulation is not recognised, or for a topic whose type does not start with a
 used instead (the bag's time axis stays one; its own clock, wall time unless
 ``use_sim_time``, would put a simulation's bag 56 years long), or before any stamped message
 the recorder's own clock (``get_clock()``, read when the message is taken); such messages are
-counted in :attr:`Recorder.fallback_counts`.
+counted in :attr:`Recorder.fallback_counts`. So is a message stamped more than
+:data:`AHEAD_OF_CLOCK_NS` (1 s) past the last ``/clock`` recorded: a publisher on another
+clock, or a corrupt stamp (one message stamped in 2038 made a bag 68 years long). The
+recorder records bytes as they come, decodable or not; the project's readers skip, and
+count, those that do not decode (:func:`vsc_bringup.bag.reader.read_with_mcap`).
 The publish time stored is the same stamp. (Taking a message also gives its DDS source
 timestamp, but that is wall time, and the bag's time axis is the simulation's. The recorder
 keeps those of each topic's first and last message: :meth:`Recorder.source_time_span`; and
@@ -67,6 +71,10 @@ from .bag.writer import (DEFAULT_CHUNK_SIZE, RUN_METADATA_NAME, BagError, BagFol
 from .bag.writer_process import BagWriterProcess
 
 __all__ = ['DEFAULT_TOPICS', 'Recorder', 'message_class', 'main']
+
+#: A message stamped more than this past the last ``/clock`` recorded is not of the run's
+#: time (a publisher on another clock, a corrupt stamp): filed at the last stamp instead.
+AHEAD_OF_CLOCK_NS = 1_000_000_000
 
 #: Every topic of the stack (vsc_plant.interface) and its type.
 DEFAULT_TOPICS: dict[str, str] = {
@@ -162,6 +170,7 @@ class Recorder(Node):
         self.bag_dir = self._writer.path
         self.fallback_counts: dict[str, int] = {name: 0 for name in self._topics}
         self._last_stamp: list[int | None] = [None]
+        self._last_clock: list[int | None] = [None]     # the /clock recorded last [ns]
         self._closed = False
         try:
             for name, type_name in self._topics.items():
@@ -170,8 +179,9 @@ class Recorder(Node):
                 'node': self.get_fully_qualified_name(), 'bag_dir': str(self.bag_dir),
                 'topics': dict(self._topics), 'chunk_size': chunk_size,
                 'flush_period_s': flush_period_s, 'writer': writer,
-                'log_time': 'header stamp (CDR); else the last stamp recorded, or the '
-                            'recorder clock before any'}
+                'log_time': 'header stamp (CDR), unless more than 1 s past the last '
+                            '/clock; else the last stamp recorded, or the recorder clock '
+                            'before any'}
             self.store_parameters(parameters_to_store or {})
         except BaseException:
             self._writer.close()
@@ -210,6 +220,7 @@ class Recorder(Node):
         now = self.get_clock().now
         fallbacks = self.fallback_counts
         last = self._last_stamp            # [the stamp recorded last], shared by the topics
+        clock = self._last_clock           # [the /clock recorded last]
 
         def fallback() -> int:
             fallbacks[topic] += 1
@@ -220,9 +231,19 @@ class Recorder(Node):
                 write(topic, data, fallback())
             return on_unstamped
 
+        if topic == interface.CLOCK:       # the time axis itself: taken as it comes
+            def on_clock(data: bytes) -> None:
+                stamp = header_stamp_ns(data)
+                if stamp is None:
+                    stamp = fallback()
+                else:
+                    last[0] = clock[0] = stamp
+                write(topic, data, stamp)
+            return on_clock
+
         def on_message(data: bytes) -> None:
             stamp = header_stamp_ns(data)
-            if stamp is None:
+            if stamp is None or (clock[0] is not None and stamp - clock[0] > AHEAD_OF_CLOCK_NS):
                 stamp = fallback()
             else:
                 last[0] = stamp

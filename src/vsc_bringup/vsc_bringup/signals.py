@@ -33,7 +33,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 import yaml
 
-from .bag.reader import mcap_path, read_run_parameters, read_with_mcap
+from .bag.reader import read_run_parameters, read_with_mcap
 
 __all__ = ['ODOM', 'IMU', 'JOINT_STATES', 'CLOCK', 'WRENCH', 'REFERENCE', 'ESTIMATE',
            'BRAKE_TORQUE', 'ALLOCATOR_MOMENT', 'WHEELS', 'PLANT_TOPICS', 'FMVSS_TOPICS',
@@ -373,22 +373,16 @@ def _stamp_ns(msg: Any, fallback: int) -> int:
     return int(stamp.sec) * _NS + int(stamp.nanosec)
 
 
-def _read(bag: Path, topics: Iterable[str] | None) -> dict[str, list[tuple[int, Any]]]:
-    """Messages per topic; all topics through the reader module, or only ``topics`` (faster:
-    the others are not decoded)."""
-    if topics is None:
-        return read_with_mcap(bag)
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    wanted = list(topics)
-    out: dict[str, list[tuple[int, Any]]] = {}
-    with open(mcap_path(bag), 'rb') as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        for _schema, channel, message, decoded in reader.iter_decoded_messages(
-                topics=wanted, log_time_order=False):
-            out.setdefault(channel.topic, []).append((message.log_time, decoded))
-    return {k: sorted(v, key=lambda item: item[0]) for k, v in out.items()}
+def _read(bag: Path, topics: Iterable[str] | None, notes: list[str]
+          ) -> dict[str, list[tuple[int, Any]]]:
+    """Messages per topic (only ``topics`` if given: the others are not decoded); messages
+    that do not decode are skipped, with a note."""
+    undecodable: dict[str, int] = {}
+    messages = read_with_mcap(bag, topics=None if topics is None else list(topics),
+                              undecodable=undecodable)
+    for topic, n in sorted(undecodable.items()):
+        notes.append(f'{topic}: {n} message(s) that do not decode as the type skipped')
+    return messages
 
 
 def _index(base: np.ndarray, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -448,8 +442,8 @@ def load_run(bag: Path | str, *, topics: Iterable[str] | None = None) -> RunSign
     NaN arrays, controller channels None, and ``notes`` says what was missing.
     """
     bag = Path(bag)
-    messages = _read(bag, topics)
     notes: list[str] = []
+    messages = _read(bag, topics, notes)
     try:
         raw_params = read_run_parameters(bag)
     except Exception as err:  # noqa: BLE001 - a damaged metadata record: go on without

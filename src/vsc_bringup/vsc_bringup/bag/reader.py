@@ -75,20 +75,42 @@ def read_with_rosbags(bag_dir: Path | str) -> Messages:
     return _sorted(out)
 
 
-def read_with_mcap(bag: Path | str) -> Messages:
-    """Every message of a bag (folder or .mcap file), decoded by ``mcap`` + ``mcap_ros2``."""
+def read_with_mcap(bag: Path | str, *, topics: Sequence[str] | None = None,
+                   undecodable: dict[str, int] | None = None) -> Messages:
+    """Every message of a bag (folder or .mcap file), decoded by ``mcap`` + ``mcap_ros2``
+    (only those of ``topics`` if given).
+
+    A message whose bytes do not decode as its type (a truncated message that the recorder
+    took as it came: it records bytes, it does not judge them) raises, unless
+    ``undecodable`` is given: then it is skipped and counted there by topic, and the rest of
+    the bag is read (a report of a run then still has its run).
+    """
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
     out: Messages = {}
     with open(mcap_path(bag), 'rb') as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        reader = make_reader(stream)
         summary = reader.get_summary()
         if summary is not None:
             for channel in summary.channels.values():
-                out.setdefault(channel.topic, [])
-        for _schema, channel, message, decoded in reader.iter_decoded_messages(
-                log_time_order=False):
+                if topics is None or channel.topic in topics:
+                    out.setdefault(channel.topic, [])
+        for schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics is not None else None, log_time_order=False):
+            decode = decoders.get(channel.id)
+            if decode is None:
+                decode = decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                    schema)
+            try:
+                decoded = decode(message.data)
+            except Exception:                       # noqa: BLE001 - any decoder failure
+                if undecodable is None:
+                    raise
+                undecodable[channel.topic] = undecodable.get(channel.topic, 0) + 1
+                continue
             out.setdefault(channel.topic, []).append((message.log_time, decoded))
     return _sorted(out)
 
