@@ -57,6 +57,9 @@ def stamped(type_name: str, i: int):
     if type_name == 'rosgraph_msgs/msg/Clock':
         msg.clock = stamp
         return msg, t
+    if type_name == 'rcl_interfaces/msg/ParameterEvent':
+        msg.stamp, msg.node = stamp, f'/node_{i}'
+        return msg, t
     msg.header.stamp = stamp
     if type_name == 'nav_msgs/msg/Odometry':
         msg.pose.pose.position.x = float(i)
@@ -94,6 +97,8 @@ def value(type_name: str, msg) -> float:
         return msg.vector.x
     if type_name == 'diagnostic_msgs/msg/DiagnosticArray':
         return float(msg.status[0].message)
+    if type_name == 'rcl_interfaces/msg/ParameterEvent':
+        return float(msg.node.removeprefix('/node_'))
     clock = msg.clock
     return (clock.sec * 10**9 + clock.nanosec - T0_NS) / 1e6
 
@@ -114,18 +119,26 @@ def test_recorder_records_what_was_published(ros_context, tmp_path):
         for i in range(ROUNDS):
             for name, pub in pubs.items():
                 pub.publish(stamped(DEFAULT_TOPICS[name], i)[0])
-            spin_until(executor, lambda: recorder.message_count == (i + 1) * len(pubs),
-                       20.0, f'round {i} to be recorded')
+            spin_until(executor, lambda: recorder.message_count >= (i + 1) * len(pubs),
+                       20.0, f'round {i} to be recorded {recorder.counts}')
         counts = recorder.close()
     finally:
         executor.shutdown(timeout_sec=1.0)
         recorder.destroy_node()
         feeder.destroy_node()
-    assert counts == {name: ROUNDS for name in DEFAULT_TOPICS}
-    assert recorder.fallback_counts == {name: 0 for name in DEFAULT_TOPICS}
+    # /parameter_events also carries the declarations of the feeder node made after the
+    # recorder (its use_sim_time, ...): only the test's own events are compared
+    events = interface.PARAMETER_EVENTS
+    assert counts[events] >= ROUNDS
+    assert counts == {name: ROUNDS if name != events else counts[events] for name in DEFAULT_TOPICS}
+    # (the feeder's are stamped with its wall clock, not the test's time: filed at the last
+    # stamp, so counted as fallbacks)
+    assert recorder.fallback_counts == {name: 0 if name != events else counts[events] - ROUNDS
+                                        for name in DEFAULT_TOPICS}
 
     got = read_with_rosbags(tmp_path / 'run')
     assert set(got) == set(DEFAULT_TOPICS)
+    got[events] = [(t, m) for t, m in got[events] if m.node.startswith('/node_')]
     for name, type_name in DEFAULT_TOPICS.items():
         items = got[name]
         assert [t for t, _ in items] == [stamped(type_name, i)[1] for i in range(ROUNDS)], name
@@ -413,7 +426,7 @@ def test_the_saturation_benchmark_records_the_stacks_own_messages(bench_module):
     from rclpy.serialization import deserialize_message
     bench = bench_module('recorder_saturation')
     messages = bench.step_messages()
-    assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS}
+    assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS, interface.PARAMETER_EVENTS}
     for topic, data in messages.items():
         msg = deserialize_message(data, message_class(DEFAULT_TOPICS[topic]))
         stamp = msg.clock if topic == interface.CLOCK else msg.header.stamp

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -412,3 +413,54 @@ def test_regression_names_a_stored_parameter_no_node_declares_now(
                for c in result['changes']), result['changes']
     assert 'declared by no node now' in cap.err
     assert "parameters: the bag's own" not in cap.out
+
+
+def test_a_run_time_parameter_change_is_recorded_and_replayed(tmp_path, ros_env, domain_id,
+                                                              capfd, monkeypatch):
+    """A review's finding: a parameter set while vsc_run ran was not in the bag, so the bag
+    did not say how the run was made and its regression said DIFFERENT. Now the recorder
+    takes /parameter_events and the regression applies the recorded change at its time:
+    REPRODUCED, bit for bit; without applying it the same bag differs."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'robustness'))
+    from test_kill import Lines
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    bag = tmp_path / 'changed'
+    proc = subprocess.Popen([sys.executable, '-m', 'vsc_bringup.run', '--processes',
+                             '--gains', 'tuned', '--duration', '3', '--bag', str(bag),
+                             '--progress', '0.2'], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    lines, out = Lines(proc.stderr), Lines(proc.stdout)
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        i = lines.wait('states recorded', 60.0)
+        while int(lines.lines[i].split()[0]) < 1200:          # 1.2 s of the 3 s run
+            i = lines.wait('states recorded', 60.0, after=i)
+        node = rclpy.create_node('setter', context=ctx)
+        client = node.create_client(SetParameters, '/controller/set_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(SetParameters.Request(parameters=[
+            Parameter('controller.min_speed', value=100.0).to_parameter_msg()]))
+        ex = make_executor(ctx)
+        ex.add_node(node)
+        ex.spin_until_future_complete(future, timeout_sec=10.0)
+        assert future.result().results[0].successful
+        ex.shutdown()
+        node.destroy_node()
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        rclpy.try_shutdown(context=ctx)
+    assert 'run completed' in out.text(), '\n'.join(lines.lines[-20:])
+    changes = replay.recorded_parameter_changes(bag)
+    assert [(node, name, value) for _t, node, name, value in changes] == [
+        ('controller', 'controller.min_speed', 100.0)]
+    assert 1.2 <= changes[0][0] / 1e9 < 3.0
+    status, cap = run_main([bag, '--regression', '--domain-id', domain_id], capfd)
+    assert status == 0, cap.out + cap.err
+    assert 'controller: controller.min_speed = 100.0 at' in cap.out and 'REPRODUCED' in cap.out
+    monkeypatch.setattr(replay, 'recorded_parameter_changes', lambda bag: [])
+    status, cap = run_main([bag, '--regression', '--domain-id', domain_id], capfd)
+    assert status == 1 and 'DIFFERENT' in cap.out

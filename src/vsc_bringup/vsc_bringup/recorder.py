@@ -88,6 +88,9 @@ DEFAULT_TOPICS: dict[str, str] = {
     interface.BRAKE_TORQUE: 'sensor_msgs/msg/JointState',
     interface.ALLOCATOR_MOMENT: 'geometry_msgs/msg/Vector3Stamped',
     interface.DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    # ROS's own record of every parameter set, run-time changes included (stamped with the
+    # node's clock): with it the bag says how the run was made after its start too
+    interface.PARAMETER_EVENTS: 'rcl_interfaces/msg/ParameterEvent',
 }
 
 

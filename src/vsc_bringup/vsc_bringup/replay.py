@@ -66,7 +66,7 @@ import sys
 import threading
 import time
 from array import array
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
@@ -89,7 +89,8 @@ __all__ = [
     'release_offsets', 'lateness_summary', 'type_hash_warnings', 'group_steps', 'stamp_ns',
     'extract_signals', 'add_samples', 'recorded_series', 'compare_series', 'format_comparison',
     'parse_value', 'parse_override', 'read_params_file', 'layer_parameters', 'parameter_changes',
-    'qos_profile', 'stop_on_signals', 'play', 'run_regression', 'build_parser', 'main',
+    'qos_profile', 'stop_on_signals', 'play', 'run_regression', 'recorded_parameter_changes',
+    'parameter_value', 'build_parser', 'main',
 ]
 
 #: Depth given to a recorded history without one (rosbag2 Jazzy records ``unknown``/0).
@@ -1048,6 +1049,57 @@ def play(schedule: BagSchedule, context: Any, *, rate: float = 1.0, loop: bool =
 
 # --------------------------------------------------------------------------- regression
 
+def parameter_value(value: Any) -> Any:
+    """The Python value of a decoded rcl_interfaces/ParameterValue (any decoder's object
+    with its fields as attributes); None for NOT_SET."""
+    field_of = {1: 'bool_value', 2: 'integer_value', 3: 'double_value', 4: 'string_value',
+                5: 'byte_array_value', 6: 'bool_array_value', 7: 'integer_array_value',
+                8: 'double_array_value', 9: 'string_array_value'}
+    name = field_of.get(int(value.type))
+    if name is None:
+        return None
+    got = getattr(value, name)
+    return list(got) if value.type >= 5 else got
+
+
+def recorded_parameter_changes(bag: Path | str, nodes: Sequence[str] = NODE_NAMES
+                               ) -> list[tuple[int, str, str, Any]]:
+    """The run-time parameter changes of ``nodes`` a bag recorded on ``/parameter_events``:
+    (time [ns], node, name, value), in time order.
+
+    The time is the event's log time: its stamp, the node's clock when the change came
+    (simulation time, as the controller and the allocator use by default), or, for a node
+    on another clock, the last stamp recorded before it (the recorder's rule). Only
+    ``changed_parameters``: a node declares (``new_parameters``) at start-up, and the values
+    it started with are the ones stored in the bag."""
+    from .bag.reader import read_with_mcap
+    if itf.PARAMETER_EVENTS not in read_topics(bag):
+        return []
+    events = read_with_mcap(bag, topics=[itf.PARAMETER_EVENTS], undecodable={})
+    out = []
+    for log_time, event in events.get(itf.PARAMETER_EVENTS, []):
+        node = str(event.node).rsplit('/', 1)[-1]
+        if node not in nodes:
+            continue
+        out += [(log_time, node, str(p.name), parameter_value(p.value))
+                for p in event.changed_parameters]
+    return sorted(out, key=lambda c: c[0])
+
+
+def _apply_recorded_change(nodes: Mapping[str, Any], stamp: int, node: str, name: str,
+                           value: Any) -> str:
+    """Set one recorded change on the live node; what was done, for the report. The
+    stamp is the node's clock when the change came, between two of its callbacks: in the
+    recorded run it took effect from the state of that stamp or, more often (the state had
+    been answered), from the next one; here from the next one."""
+    from rclpy.parameter import Parameter
+    what = f'{node}: {name} = {value!r} at {stamp / _NS:.3f} s'
+    result = nodes[node].set_parameters([Parameter(name, value=value)])[0]
+    if not result.successful:
+        _warn(f'a run-time change recorded in the bag was refused: {what} ({result.reason})')
+        return f'{what} (REFUSED: {result.reason})'
+    return what
+
 @dataclass
 class RegressionResult:
     """What :func:`run_regression` found."""
@@ -1061,6 +1113,8 @@ class RegressionResult:
     changes: list[str]
     diagnostics: dict[str, Any]
     stopped_early: bool = False
+    #: run-time parameter changes the bag recorded (``/parameter_events``), as applied here
+    run_time_changes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -1082,6 +1136,10 @@ class RegressionResult:
             lines += [f'  {c}' for c in self.changes]
         else:
             lines.append("parameters: the bag's own")
+        if self.run_time_changes:
+            lines.append('run-time changes recorded in the bag (/parameter_events), applied '
+                         'before the first state stamped after each:')
+            lines += [f'  {c}' for c in self.run_time_changes]
         diag = ', '.join(f'{k} {v}' for k, v in self.diagnostics.items())
         lines.append(f'nodes: {diag}')
         lines.append(format_comparison(self.comparison))
@@ -1093,6 +1151,7 @@ class RegressionResult:
         return {
             'bag': str(self.bag), 'ok': self.ok, 'steps': self.steps,
             'answered': self.answered, 'timeouts': self.timeouts, 'changes': self.changes,
+            'run_time_changes': self.run_time_changes,
             'failed': self.comparison.failed,
             'signals': [{'signal': s.signal, 'compared': s.compared, 'max_abs': num(s.max_abs),
                          'max_abs_stamp_ns': s.max_abs_stamp, 'max_rel': num(s.max_rel),
@@ -1243,6 +1302,12 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
         ['(the nodes\' defaults, not the bag\'s parameters)'] + parameter_changes(stored, params)
     recorded = recorded_series(bag)
     steps = group_steps(schedule.messages)
+    # the bag's run-time changes, but of the names the files and -p given here set: theirs
+    # is the last layer, as over the stored start-up values
+    given_here = layer_parameters({}, files, parsed_overrides, use_stored=False)
+    pending = deque(c for c in recorded_parameter_changes(bag)
+                    if use_bag_parameters and c[2] not in given_here.get(c[1], {}))
+    run_time_changes: list[str] = []
 
     context = _init_context(domain_id, ros_args)
     running = _running(context, stop)
@@ -1310,10 +1375,13 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
 
         start = time.monotonic()
         consecutive = 0
+        by_name = dict(zip(NODE_NAMES, nodes))
         for stamp, msgs in steps:
             if not running():
                 stopped_early = True
                 break
+            while pending and pending[0][0] < stamp:
+                run_time_changes.append(_apply_recorded_change(by_name, *pending.popleft()))
             answers_expected = all(any(t == need for t, _ in msgs) for need in CONTROLLER_INPUTS)
             future = collector.expect(stamp) if answers_expected else None
             for topic, data in msgs:
@@ -1370,7 +1438,7 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
                                 signals=[s for s in SIGNAL_TOPIC
                                          if s in rec or s in collector.series])
     return RegressionResult(bag, comparison, replayed, answered, timeouts, wall, changes,
-                            diagnostics, stopped_early)
+                            diagnostics, stopped_early, run_time_changes)
 
 
 _ANSWER_TYPES = {

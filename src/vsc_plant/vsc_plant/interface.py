@@ -16,6 +16,7 @@ ESTIMATE = '/vsc/controller/estimate'             # geometry_msgs/Vector3Stamped
 BRAKE_TORQUE = '/vsc/brake_torque'                # sensor_msgs/JointState: effort = brake torque [N m]
 ALLOCATOR_MOMENT = '/vsc/allocator/yaw_moment'    # geometry_msgs/Vector3Stamped: x=achieved, y=shortfall [N m]
 DIAGNOSTICS = '/diagnostics'                      # diagnostic_msgs/DiagnosticArray
+PARAMETER_EVENTS = '/parameter_events'            # rcl_interfaces/ParameterEvent (every node's)
 
 # Frames (REP-105). base_link is the road-plane vehicle frame (yaw only, ISO 8855's
 # intermediate axis system): the body roll is the joint BODY_ROLL, not part of base_link.
