@@ -34,6 +34,15 @@ def test_a_flag_out_of_its_range_is_a_usage_error(tool, argv, says, capsys):
     assert says in capsys.readouterr().err
 
 
+def test_the_soak_refuses_a_used_bag_folder_before_building_anything(tmp_path, capsys):
+    used = tmp_path / 'used'
+    used.mkdir()
+    (used / 'x').write_text('earlier')
+    assert soak.main(['--duration', '1', '--bag', str(used)]) == 2
+    err = capsys.readouterr().err
+    assert 'not empty' in err and '[plant]' not in err
+
+
 def test_mu_is_refused_by_its_flag_not_by_the_parameter_it_sets(tmp_path, capsys):
     """0.9 x 0.05 = 0.045 is below controller.mu's 0.05: the message named controller.mu,
     which the user never set."""

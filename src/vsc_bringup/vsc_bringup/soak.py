@@ -244,6 +244,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     local_environment(os.environ)
     bag = args.bag or Path(tempfile.mkdtemp(prefix='vsc_soak_')) / 'bag'
+    from vsc_bringup.bag.writer import BagFolderError, check_bag_folder
+    try:
+        check_bag_folder(bag)           # before any node is built
+    except BagFolderError as err:
+        print(f'vsc_soak: {err}', file=sys.stderr)
+        return 2
     domain = args.domain_id if args.domain_id is not None else own_domain_id()
     return soak(args.duration, args.rate, args.seed, bag, domain, args.loss_rate)
 
