@@ -102,7 +102,7 @@ from sensor_msgs.msg import JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  LogThrottle, ahead_of_clock, by_prefix, declare,
+                                  LogThrottle, ahead_of_clock, by_prefix, clock_stamp, declare,
                                   declare_vehicle, declare_writable, joint_indices, main_for,
                                   starts_new_run, warn_if_clock_stands)
 
@@ -494,13 +494,9 @@ class AllocatorNode(Node):
             throttle_duration_sec=5.0)
         self.chain.reset()
         self._request = (0.0, 0.0)
-        try:
-            stamp = wire.time_of(now_ns)
-        except wire.WireError as err:               # a /clock beyond 2038 (or set there)
-            self.get_logger().error(f'cannot stamp the zero brake torque: the node clock {err}',
-                                    throttle_duration_sec=5.0)
-            return
-        self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+        stamp = clock_stamp(self, now_ns, 'the zero brake torque')
+        if stamp is not None:
+            self._publish(stamp, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -98,7 +98,7 @@ from sensor_msgs.msg import Imu, JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  LogThrottle, ahead_of_clock, by_prefix, declare,
+                                  LogThrottle, ahead_of_clock, by_prefix, clock_stamp, declare,
                                   declare_vehicle, declare_writable, joint_indices, main_for,
                                   starts_new_run, warn_if_clock_stands)
 
@@ -305,14 +305,10 @@ class ControllerNode(Node):
             f'(controller.state_timeout {self._timeout_ns * 1e-9:g} s): zero output',
             throttle_duration_sec=5.0)
         self._prev_ns = None                        # restart the integrations afterwards
-        try:
-            stamp = wire.time_of(now_ns)
-        except wire.WireError as err:               # a /clock beyond 2038 (or set there)
-            self.get_logger().error(f'cannot stamp the zero wrench: the node clock {err}',
-                                    throttle_duration_sec=5.0)
-            return
-        last_out = self._last
-        self._publish(stamp, ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
+        stamp = clock_stamp(self, now_ns, 'the zero wrench')
+        if stamp is not None:
+            last_out = self._last
+            self._publish(stamp, ControllerOutput.zero(last_out.Cf_hat, last_out.Cr_hat))
 
     @property
     def dropped(self) -> dict[str, int]:
@@ -372,21 +368,22 @@ class ControllerNode(Node):
                       'velocities')
         else:
             return True
-        self.counts['ignored_joints'] += 1
-        if self._log_due('ignored_joints'):
-            self.get_logger().warning(
-                f'ignored a {interface.JOINT_STATES} message ({reason}): not the plant\'s, '
-                f"which names {interface.STEERING_WHEEL!r} once with a position and a velocity; "
-                f"{self.counts['ignored_joints']} so far")
+        self._count('ignored_joints', lambda: (
+            f'ignored a {interface.JOINT_STATES} message ({reason}): not the plant\'s, which '
+            f'names {interface.STEERING_WHEEL!r} once with a position and a velocity'))
         return False
 
     def _drop_future(self, topic: str, key: int, ahead: int) -> None:
-        self.counts['future'] += 1
-        if self._log_due('future'):
-            self.get_logger().warning(
-                f'dropped a {topic} message stamped {key * 1e-9:.3f} s, {ahead * 1e-9:.3f} s '
-                f'ahead of the node clock (more than controller.state_timeout '
-                f"{self._timeout_ns * 1e-9:g} s); {self.counts['future']} so far")
+        self._count('future', lambda: (
+            f'dropped a {topic} message stamped {key * 1e-9:.3f} s, {ahead * 1e-9:.3f} s '
+            'ahead of the node clock (more than controller.state_timeout '
+            f'{self._timeout_ns * 1e-9:g} s)'))
+
+    def _count(self, counter: str, message: Callable[[], str]) -> None:
+        """Count one of ``counter``; log ``message()`` with the count at most every 5 s."""
+        self.counts[counter] += 1
+        if self._log_due(counter):
+            self.get_logger().warning(f'{message()}; {self.counts[counter]} so far')
 
     def _log_dropped(self, topic: str, key: int) -> None:
         sync = self._sync

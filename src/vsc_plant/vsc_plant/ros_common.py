@@ -247,6 +247,19 @@ def ahead_of_clock(node: Node, ns: int, tolerance_ns: int) -> int | None:
     return ahead if now > 0 and ahead > tolerance_ns else None
 
 
+def clock_stamp(node: Node, now_ns: int, what: str) -> tuple[int, int] | None:
+    """The node clock's ``now_ns`` as a stamp for ``what`` a watchdog publishes, or None
+    (logged, throttled) when builtin_interfaces/Time cannot hold it: a /clock beyond 2038, or
+    one a publisher set there. The watchdog then goes on; nothing is raised in its timer."""
+    from vsc_plant import wire
+    try:
+        return wire.time_of(now_ns)
+    except wire.WireError as err:
+        node.get_logger().error(f'cannot stamp {what}: the node clock {err}',
+                                throttle_duration_sec=5.0)
+        return None
+
+
 class LogThrottle:
     """``due(key)`` is True at most once per ``period_s`` of wall time for each key.
 
