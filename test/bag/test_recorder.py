@@ -426,7 +426,8 @@ def test_the_saturation_benchmark_records_the_stacks_own_messages(bench_module):
     from rclpy.serialization import deserialize_message
     bench = bench_module('recorder_saturation')
     messages = bench.step_messages()
-    assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS, interface.PARAMETER_EVENTS}
+    assert set(messages) == set(DEFAULT_TOPICS) - {interface.DIAGNOSTICS,
+                                                   interface.PARAMETER_EVENTS}
     for topic, data in messages.items():
         msg = deserialize_message(data, message_class(DEFAULT_TOPICS[topic]))
         stamp = msg.clock if topic == interface.CLOCK else msg.header.stamp

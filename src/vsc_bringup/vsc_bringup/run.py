@@ -155,8 +155,9 @@ def overrides_from_flags(args: argparse.Namespace) -> list[str]:
     allocator the friction each assumes, as their defaults do for mu = 1: the controller the
     lateral peak (:data:`TYRE_PEAK_FRICTION` mu), the allocator a brake-force limit
     (:data:`TYRE_BRAKE_FRICTION` mu). So ``--mu 1.0`` is the default run. Override
-    ``controller.mu`` / ``allocator.mu`` after ``--ros-args`` to study a wrong estimate. ``--controller pi|none`` without ``--gains`` selects the ``tuned`` preset:
-    the ``paper`` preset belongs to the Lyapunov law, the baselines run on the capped reference.
+    ``controller.mu`` / ``allocator.mu`` after ``--ros-args`` to study a wrong estimate.
+    ``--controller pi|none`` without ``--gains`` selects the ``tuned`` preset: the ``paper``
+    preset belongs to the Lyapunov law, the baselines run on the capped reference.
     """
     table = (('controller', 'controller.type'), ('gains', 'controller.preset'),
              ('vehicle', 'vehicle.preset'), ('speed_kmh', 'speed.target_kmh'),

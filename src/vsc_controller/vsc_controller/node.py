@@ -70,8 +70,9 @@ Parameters (with descriptors; ``ros2 param describe`` shows unit and range):
 (:data:`vsc_controller.reference.REFERENCE_SPECS`), ``lyapunov.*``
 (:data:`vsc_controller.lyapunov.LYAPUNOV_SPECS`), ``pi.*`` (:data:`vsc_controller.pi.PI_SPECS`),
 and ``vehicle.preset``, ``vehicle.mass`` (with ``vehicle.sprung_mass``,
-``vehicle.unsprung_mass_front`` and ``_rear``, which it must be the sum of), ``vehicle.yaw_inertia``,
-``vehicle.a``, ``vehicle.b``, ``vehicle.steering_ratio``. ``use_sim_time`` defaults to true. Parameter files:
+``vehicle.unsprung_mass_front`` and ``_rear``, which it must be the sum of),
+``vehicle.yaw_inertia``, ``vehicle.a``, ``vehicle.b``, ``vehicle.steering_ratio``.
+``use_sim_time`` defaults to true. Parameter files:
 ``config/{lyapunov_paper,lyapunov_tuned,pi,none}.yaml`` in this package.
 
 Run-time changes (``ros2 param set``, the parameter services): ``controller.min_speed``,
@@ -264,7 +265,7 @@ class ControllerNode(Node):
         if self.controller is not None and not self.controller.retunable:
             raise ParameterError(f'controller {self.kind!r} does not take run-time changes '
                                  '(it does not implement retune); restart the node')
-        if self.controller is not None:     # a change another kind's gains: no effect, refused
+        if self.controller is not None:     # another kind's gains have no effect: refused
             current = self.parameters.values()
             idle = sorted(name for name, value in values.items()
                           if name.startswith(('lyapunov.', 'pi.'))
