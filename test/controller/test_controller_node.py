@@ -637,3 +637,26 @@ def test_a_change_of_another_kinds_gains_is_refused(harness):
     assert harness.ctl.get_parameter('lyapunov.d_r').value != 2.0e5
     kp = harness.ctl.get_parameter('pi.kp').value
     assert harness.ctl.set_parameters([Parameter('pi.kp', value=kp * 2)])[0].successful
+
+
+def test_on_sim_time_a_change_takes_effect_from_the_first_state_after_the_clock(harness,
+                                                                                  capfd):
+    """A request comes between two callbacks: with the clock at 5.001 s, the state 5.001 s
+    may be answered or not yet. Held for the first state stamped after 5.001 s, the change
+    is a function of the stamps (as its /parameter_events record is), not of where the
+    request fell: the state 5.001 s is answered with the old gain, 5.002 s with the new."""
+    h = harness
+    _clock(h, 5.001)
+    h.send(5.0)
+    assert h.wait_outputs(1)
+    assert h.ctl.set_parameters([Parameter('lyapunov.d_r', value=3e5)])[0].successful
+    assert h.ctl.parameters.held is not None and h.ctl.parameters.held[0] == 5_001_000_000
+    h.send(5.001)
+    assert h.wait_outputs(2)
+    d_r_of = lambda: h.ctl.controller.params.d_r             # noqa: E731
+    assert d_r_of() == 1e5 and h.ctl.parameters.held is not None
+    _clock(h, 5.002)
+    h.send(5.002)
+    assert h.wait_outputs(3)
+    assert d_r_of() == 3e5 and h.ctl.parameters.held is None
+    assert 'in effect from the first state stamped after 5.001 s' in capfd.readouterr().err

@@ -454,13 +454,17 @@ def test_a_run_time_parameter_change_is_recorded_and_replayed(tmp_path, ros_env,
             proc.kill()
         rclpy.try_shutdown(context=ctx)
     assert 'run completed' in out.text(), '\n'.join(lines.lines[-20:])
-    changes = replay.recorded_parameter_changes(bag)
+    # (a node's own use_sim_time, set as it starts, may be recorded too: before the first
+    # state, so not a run-time change, and not applied)
+    changes = [c for c in replay.recorded_parameter_changes(bag) if c[2] != 'use_sim_time']
     assert [(node, name, value) for _t, node, name, value in changes] == [
         ('controller', 'controller.min_speed', 100.0)]
     assert 1.2 <= changes[0][0] / 1e9 < 3.0
     status, cap = run_main([bag, '--regression', '--domain-id', domain_id], capfd)
     assert status == 0, cap.out + cap.err
-    assert 'controller: controller.min_speed = 100.0 at' in cap.out and 'REPRODUCED' in cap.out
+    applied = cap.out.split('applied before the first state stamped after each:\n')[1]
+    assert applied.startswith('  controller: controller.min_speed = 100.0 at')
+    assert 'use_sim_time' not in cap.out and 'REPRODUCED' in cap.out
     monkeypatch.setattr(replay, 'recorded_parameter_changes', lambda bag: [])
     status, cap = run_main([bag, '--regression', '--domain-id', domain_id], capfd)
     assert status == 1 and 'DIFFERENT' in cap.out

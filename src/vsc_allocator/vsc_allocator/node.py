@@ -80,7 +80,9 @@ Parameters (declared with descriptors from the specs): ``allocator.*``
 Run-time changes (``ros2 param set``, the parameter services): ``allocator.*``, ``slip.*``
 and ``watchdog_timeout`` are writable. A request is checked as a whole (ranges, the slip
 time constant against the sample time, the watchdog against the control period) and refused
-with the reason, or applied between two wrenches, all values at once; the actuator state and
+with the reason, or applied between two wrenches, all values at once (on simulation time
+from the first wrench stamped after the node clock at the request:
+:class:`~vsc_plant.ros_common.RuntimeParameters`); the actuator state and
 the wheel-speed history are kept. ``actuator.*`` (discretised at start-up),
 ``control_period`` and ``vehicle.*`` are read-only: restart the node to change them.
 """
@@ -448,6 +450,8 @@ class AllocatorNode(Node):
                 odom: tuple | None = None, joints: tuple | None = None) -> None:
         """Allocate and publish for the wrench stamped ``stamp``."""
         self._pending = None
+        if self.parameters.held is not None:        # a run-time change waiting for this one?
+            self.parameters.apply_held(wire.stamp_ns(stamp))
         if not exact:
             if not self._odom or not self._joints or self._is_old(wire.stamp_ns(stamp)):
                 # no state yet, or only the previous run's: as a fresh allocator does

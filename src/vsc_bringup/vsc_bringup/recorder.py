@@ -234,6 +234,14 @@ class Recorder(Node):
                 write(topic, data, fallback())
             return on_unstamped
 
+        if topic == interface.PARAMETER_EVENTS:
+            # stamped with each node's clock, which before use_sim_time takes effect is the
+            # wall clock (a node declaring its parameters as the recording starts): filed at
+            # the last stamp recorded, 0 before any; the stamp stays in the message
+            def on_event(data: bytes) -> None:
+                write(topic, data, last[0] if last[0] is not None else 0)
+            return on_event
+
         if topic == interface.CLOCK:       # the time axis itself: taken as it comes
             def on_clock(data: bytes) -> None:
                 stamp = header_stamp_ns(data)

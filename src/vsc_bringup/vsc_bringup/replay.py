@@ -1067,9 +1067,10 @@ def recorded_parameter_changes(bag: Path | str, nodes: Sequence[str] = NODE_NAME
     """The run-time parameter changes of ``nodes`` a bag recorded on ``/parameter_events``:
     (time [ns], node, name, value), in time order.
 
-    The time is the event's log time: its stamp, the node's clock when the change came
-    (simulation time, as the controller and the allocator use by default), or, for a node
-    on another clock, the last stamp recorded before it (the recorder's rule). Only
+    The time is the event's stamp, the node's clock when the change came: simulation time,
+    as the controller and the allocator use by default, and then at or before the event's
+    log time (the last stamp recorded when the recorder took it). A stamp past that (a node
+    on the wall clock) is not of the run's time: the log time stands in. Only
     ``changed_parameters``: a node declares (``new_parameters``) at start-up, and the values
     it started with are the ones stored in the bag."""
     from .bag.reader import read_with_mcap
@@ -1081,7 +1082,9 @@ def recorded_parameter_changes(bag: Path | str, nodes: Sequence[str] = NODE_NAME
         node = str(event.node).rsplit('/', 1)[-1]
         if node not in nodes:
             continue
-        out += [(log_time, node, str(p.name), parameter_value(p.value))
+        stamp = int(event.stamp.sec) * _NS + int(event.stamp.nanosec)
+        when = stamp if stamp <= log_time + _NS else log_time
+        out += [(when, node, str(p.name), parameter_value(p.value))
                 for p in event.changed_parameters]
     return sorted(out, key=lambda c: c[0])
 
@@ -1305,8 +1308,12 @@ def run_regression(bag: Path | str, *, overrides: Sequence[str] = (),
     # the bag's run-time changes, but of the names the files and -p given here set: theirs
     # is the last layer, as over the stored start-up values
     given_here = layer_parameters({}, files, parsed_overrides, use_stored=False)
+    # (and those at or before the first state's time: start-up, such as a node's own
+    # use_sim_time, set before its clock runs; their result is in the stored values)
+    first = steps[0][0] if steps else 0
     pending = deque(c for c in recorded_parameter_changes(bag)
-                    if use_bag_parameters and c[2] not in given_here.get(c[1], {}))
+                    if use_bag_parameters and c[0] > first
+                    and c[2] not in given_here.get(c[1], {}))
     run_time_changes: list[str] = []
 
     context = _init_context(domain_id, ros_args)

@@ -473,7 +473,9 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
                       f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
                       f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
         result.wall_time = time.monotonic() - start
-        _drain(ex, recorder)          # the answers to the last state (at most 1 s)
+        # the answers to the last state, from the other processes: at most 5 s (it returns
+        # when they are in; on a loaded machine 1 s lost the last answers now and then)
+        _drain(ex, recorder, timeout=5.0)
         until_stopped = float(node_parameter(ros_args, 'duration', 10.0)) == 0.0
         result.completed = (procs['plant'].poll() == 0 and not stop.requested) or (
             until_stopped and stop.requested and recorder.counts.get(itf.CLOCK, 0) > 0)

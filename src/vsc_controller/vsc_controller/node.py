@@ -79,7 +79,10 @@ Run-time changes (``ros2 param set``, the parameter services): ``controller.min_
 ``controller.state_timeout``, ``controller.mu``, ``reference.*``, ``lyapunov.*`` and ``pi.*``
 are writable. A request is checked as a whole (ranges, and the kind's own cross-checks such
 as ``lyapunov.cf_min < cf_max``) and refused with the reason, or applied between two control
-steps, all values at once (``set_parameters_atomically`` for several); the estimates and the
+steps, all values at once (``set_parameters_atomically`` for several; on simulation time
+from the first state stamped after the node clock at the request, so that a run with a
+change is a function of its stamps and its regression replay reproduces it:
+:class:`~vsc_plant.ros_common.RuntimeParameters`); the estimates and the
 integral are kept. ``controller.type``, ``controller.preset`` and ``vehicle.*`` are
 read-only: they define the controller, so change them by restarting the node. A change of
 another kind's gains (``lyapunov.*`` for a ``pi`` controller, say) is refused: it would be
@@ -426,6 +429,8 @@ class ControllerNode(Node):
         """Answer one complete state. The first state of a new run is not judged stale: the
         clock may still be the previous run's (its ``/clock`` can come after the state)."""
         stamp = odom[0]
+        if self.parameters.held is not None:        # a run-time change waiting for this state?
+            self.parameters.apply_held(key)
         self.counts['steps'] += 1
         if self._watch.feed(key):
             self.get_logger().info(f'states resumed at {key * 1e-9:.3f} s')

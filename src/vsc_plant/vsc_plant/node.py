@@ -103,8 +103,9 @@ NODE_SPECS: tuple[ParamSpec, ...] = (
        'zero torque and counting a miss', 's', 0.0, 60.0, lo_open=True),
     _P('peer_wait', 10.0, 'wall time to wait at start-up for the brake-torque publisher and '
        'the state subscribers to be matched (both modes)', 's', 0.0, 600.0),
-    _P('expected_subscribers', 1, 'lockstep starts once /vsc/odom has this many subscribers '
-       '(and every other state topic one) and /vsc/brake_torque a publisher', '', 0, 100),
+    _P('expected_subscribers', 1, 'lockstep starts once /vsc/odom and /vsc/joint_states have '
+       'this many subscribers (/clock and /vsc/imu one) and /vsc/brake_torque a publisher',
+       '', 0, 100),
     _P('autostart', True, 'start stepping by itself; false: wait for start() (vsc_run uses '
        'this to start once the recorder is matched)'),
 )
@@ -391,11 +392,13 @@ class PlantNode(Node):
         self._start_wall = time.monotonic()
 
     def peers_ready(self) -> bool:
-        """The brake-torque publisher and the state subscribers are matched."""
+        """The brake-torque publisher and the state subscribers are matched: as many on the
+        joint states as on the odometry (every consumer of a state takes both; a recorder
+        matched late lost the first joint state under load), one at least on the others."""
         return (self.sub_brake.get_publisher_count() > 0
                 and self.pub_odom.get_subscription_count() >= self.expected_subscribers
-                and all(p.get_subscription_count() > 0
-                        for p in (self.pub_clock, self.pub_imu, self.pub_joints)))
+                and self.pub_joints.get_subscription_count() >= self.expected_subscribers
+                and all(p.get_subscription_count() > 0 for p in (self.pub_clock, self.pub_imu)))
 
     def _on_lockstep_watch(self) -> None:
         """Start once peers are matched; turn a missing answer into a counted miss."""

@@ -129,6 +129,14 @@ class RuntimeParameters:
 
     Create it after every parameter is declared: rclpy calls these callbacks for
     declarations too.
+
+    On simulation time (``use_sim_time`` and a running ``/clock``) the switch is held for
+    the first state stamped after the node clock at the request (:attr:`held`; the node calls
+    :meth:`apply_held` with each state's stamp before it uses the state). A request comes
+    between two callbacks, so without this the change took effect from the state of the
+    clock's stamp or from the next one, as it happened; held, the run is a function of the
+    recorded stamps, and ``vsc_replay --regression`` reproduces it from the change's
+    ``/parameter_events`` record (stamped with the same clock).
     """
 
     def __init__(self, node: Node, specs: dict[str, ParamSpec],
@@ -137,6 +145,9 @@ class RuntimeParameters:
         self._specs = dict(specs)
         self._prepare = prepare
         self._staged: tuple[Callable[[], None], dict[str, Any]] | None = None
+        #: (node clock [ns] at the request, the switches in order) while a change waits for
+        #: a state stamped after that time; None when nothing waits
+        self.held: tuple[int, list[Callable[[], None]]] | None = None
         self.applied = 0     #: requests applied
         self.refused = 0     #: requests refused by a spec or by ``prepare``
         node.add_on_set_parameters_callback(self._on_set)
@@ -179,10 +190,27 @@ class RuntimeParameters:
             return
         apply, new = self._staged
         self._staged = None
-        apply()
         self.applied += 1
         changed = ', '.join(f'{k} = {v!r}' for k, v in new.items())
-        self._node.get_logger().info(f'parameters changed at run time: {changed}')
+        now = self._node.get_clock().now().nanoseconds
+        if self._node.get_parameter('use_sim_time').value and now > 0:
+            switches = self.held[1] if self.held is not None else []
+            self.held = (now, switches + [apply])
+            self._node.get_logger().info(
+                f'parameters changed at run time: {changed}; in effect from the first state '
+                f'stamped after {now * 1e-9:.3f} s')
+        else:
+            apply()
+            self._node.get_logger().info(f'parameters changed at run time: {changed}')
+
+    def apply_held(self, stamp_ns: int) -> None:
+        """Before the node uses a state stamped ``stamp_ns``: switch to a held change whose
+        time is before it (call only while :attr:`held` is not None, the hot path's test)."""
+        held = self.held
+        if held is not None and stamp_ns > held[0]:
+            self.held = None
+            for switch in held[1]:
+                switch()
 
 
 def declare_writable(node: Node, groups: Iterable[tuple[str, Sequence[ParamSpec],
