@@ -131,10 +131,12 @@ def test_recorder_records_what_was_published(ros_context, tmp_path):
     events = interface.PARAMETER_EVENTS
     assert counts[events] >= ROUNDS
     assert counts == {name: ROUNDS if name != events else counts[events] for name in DEFAULT_TOPICS}
-    # (the feeder's are stamped with its wall clock, not the test's time: filed at the last
-    # stamp, so counted as fallbacks)
-    assert recorder.fallback_counts == {name: 0 if name != events else counts[events] - ROUNDS
-                                        for name in DEFAULT_TOPICS}
+    # (every event is filed at the last stamp recorded, by rule, not as a fallback: a node's
+    # events can carry its wall clock; here the round's stamp, its other topics taken first)
+    assert recorder.fallback_counts == {name: 0 for name in DEFAULT_TOPICS}
+    from vsc_bringup.bag.reader import read_metadata_yaml
+    span = read_metadata_yaml(tmp_path / 'run')['duration']['nanoseconds']
+    assert span == (ROUNDS - 1) * 1_000_000     # the rounds' stamps; no event's wall clock
 
     got = read_with_rosbags(tmp_path / 'run')
     assert set(got) == set(DEFAULT_TOPICS)
