@@ -23,7 +23,13 @@ Semantics, compared with ``BagWriter``:
 The child is forked (a few milliseconds; ``spawn`` and ``forkserver`` would start an
 interpreter and re-import the main module). Forked from a process that runs DDS threads, it
 touches nothing of theirs: its first act is to close every inherited file descriptor but
-its pipe and the standard streams, and it runs only this module and ``BagWriter``.
+its pipe and the standard streams, it freezes what it inherited out of the garbage
+collector's reach (``gc.freeze``: a collection in the child must not run the destructors of
+the parent's rclpy objects), and it runs only this module and ``BagWriter``. (Once in three
+full test runs here, 24 Dec. 2026, a child ended with SIGSEGV in a 10 ms run, its bag not
+closed; not reproduced in about 60 runs since, cause not found. The freeze is a precaution
+against the one way known to reach the parent's objects; ``faulthandler`` makes the child
+print its stack if it happens again.)
 """
 from __future__ import annotations
 
@@ -62,7 +68,17 @@ def _close_inherited(keep: int) -> None:
 def _child_main(conn: Any, path: str, kwargs: dict[str, Any],
                 cpus: set[int] | None = None) -> None:
     """The child: one BagWriter, fed by batches and commands until close or EOF."""
+    import faulthandler
+    import gc
     import signal
+    # Everything inherited from the parent stays as it is: a collection in the child must not
+    # free the parent's objects (rclpy and DDS handles whose threads did not come along), so
+    # they go to the collector's permanent generation. And a crash leaves a traceback.
+    gc.freeze()
+    try:
+        faulthandler.enable(file=2)               # the process's stderr, whatever sys.stderr is
+    except (OSError, ValueError):
+        pass
     _close_inherited(conn.fileno())
     if cpus:                                      # off a pinned loop's CPU (vsc_run --cpu)
         try:
