@@ -458,6 +458,8 @@ def test_a_stamp_far_past_the_clock_is_filed_at_the_last_one_and_a_bad_message_i
     good, _ = stamped('nav_msgs/msg/Odometry', 3)
     future, _ = stamped('nav_msgs/msg/Odometry', 3)
     future.header.stamp = Time(sec=2**31 - 2)
+    clock_far, _ = stamped('rosgraph_msgs/msg/Clock', 3)
+    clock_far.clock = Time(sec=2**31 - 2)
     from rclpy.serialization import serialize_message
     truncated = serialize_message(good)[:60]
     try:
@@ -465,17 +467,19 @@ def test_a_stamp_far_past_the_clock_is_filed_at_the_last_one_and_a_bad_message_i
                    20.0, 'the recorder to match')
         pubs[interface.CLOCK].publish(clock)
         spin_until(executor, lambda: recorder.message_count == 1, 20.0, 'the clock')
+        pubs[interface.CLOCK].publish(clock_far)              # a corrupt /clock, in 2038
+        spin_until(executor, lambda: recorder.message_count == 2, 20.0, 'the far clock')
         for msg in (good, future, truncated):
             pubs[interface.ODOM].publish(msg)
-        spin_until(executor, lambda: recorder.message_count == 4, 20.0, 'the odometry')
+        spin_until(executor, lambda: recorder.message_count == 5, 20.0, 'the odometry')
         recorder.close()
     finally:
         executor.shutdown(timeout_sec=1.0)
         recorder.destroy_node()
         feeder.destroy_node()
-    assert recorder.fallback_counts == {interface.CLOCK: 0, interface.ODOM: 1}
+    assert recorder.fallback_counts == {interface.CLOCK: 1, interface.ODOM: 1}
     meta = read_metadata_yaml(tmp_path / 'run')
-    assert meta['duration']['nanoseconds'] == 0 and meta['message_count'] == 4
+    assert meta['duration']['nanoseconds'] == 0 and meta['message_count'] == 5
     with pytest.raises(Exception):
         read_with_mcap(tmp_path / 'run')                 # strict by default
     skipped: dict[str, int] = {}

@@ -660,3 +660,24 @@ def test_on_sim_time_a_change_takes_effect_from_the_first_state_after_the_clock(
     assert h.wait_outputs(3)
     assert d_r_of() == 3e5 and h.ctl.parameters.held is None
     assert 'in effect from the first state stamped after 5.001 s' in capfd.readouterr().err
+
+
+def test_a_held_change_is_applied_when_a_new_run_begins_or_the_states_stop(harness):
+    """A change held for the first state after 10.001 s would wait, in a new run from 0 s,
+    until the new run passed 10 s (a review's reproducer: still the old gain at 0.199 s);
+    and with no more states, for ever. It switches at the new run, or when the watchdog
+    finds the input stopped."""
+    h = harness
+    d_r_of = lambda: h.ctl.controller.params.d_r             # noqa: E731
+    _clock(h, 10.001)
+    h.send(10.0)
+    assert h.wait_outputs(1)
+    assert h.ctl.set_parameters([Parameter('lyapunov.d_r', value=3e5)])[0].successful
+    h.send(0.5)                                    # a new run (its /clock not yet here)
+    assert h.wait_outputs(2)
+    assert h.ctl.counts['new_run'] == 1 and d_r_of() == 3e5 and h.ctl.parameters.held is None
+    _clock(h, 0.5)
+    assert h.ctl.set_parameters([Parameter('lyapunov.d_r', value=4e5)])[0].successful
+    _clock(h, 0.7)                                 # no state for 0.2 s: the watchdog trips
+    assert h.spin_until(lambda: h.ctl.parameters.held is None, 5.0)
+    assert d_r_of() == 4e5

@@ -34,6 +34,14 @@ def test_a_flag_out_of_its_range_is_a_usage_error(tool, argv, says, capsys):
     assert says in capsys.readouterr().err
 
 
+def test_evaluate_refuses_a_domain_id_without_room_for_its_workers(monkeypatch, capsys,
+                                                                     tmp_path):
+    monkeypatch.setenv('ROS_DOMAIN_ID', '231')
+    assert evaluate.main(['--workers', '3', '--out', str(tmp_path / 'never')]) == 2
+    assert 'ids 231-233 outside 0-232' in capsys.readouterr().err
+    assert not (tmp_path / 'never').exists()        # refused before anything is made
+
+
 def test_the_soak_refuses_a_used_bag_folder_before_building_anything(tmp_path, capsys):
     used = tmp_path / 'used'
     used.mkdir()

@@ -416,3 +416,13 @@ def test_a_tolerance_that_passes_anything_or_nothing_is_refused(flag, value, cap
     # and compare_series itself counts a NaN bound as exceeded
     rec = {'x': series([1.0])}
     assert not compare_series(rec, {'x': series([2.0])}, tolerance=math.nan).ok
+
+
+def test_parameter_events_are_played_only_when_named():
+    """Played by default, a bag's /parameter_events would announce changes of /controller
+    and /allocator that the live nodes never made."""
+    from vsc_bringup.replay import BagTopic
+    topics = {name: BagTopic(name, 'x/msg/X', QosSpec(), None, 3)
+              for name in ('/clock', '/vsc/odom', '/parameter_events')}
+    assert select_topics(topics) == ['/clock', '/vsc/odom']
+    assert select_topics(topics, ['/parameter_events'], clock=False) == ['/parameter_events']

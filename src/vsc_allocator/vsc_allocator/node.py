@@ -347,6 +347,8 @@ class AllocatorNode(Node):
         newest = self._newest_ns
         if starts_new_run(newest, ns, self._watch.timeout_ns):
             self.new_runs += 1
+            if self.parameters.held is not None:    # a change held for the old run's time
+                self.parameters.apply_held(None)
             self.get_logger().info(
                 f'state time went back from {newest * 1e-9:.3f} s to {ns * 1e-9:.3f} s: a new '
                 'run; the states, the pending wrench and the brake chain start afresh')
@@ -493,6 +495,8 @@ class AllocatorNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if not self._watch.expired(now_ns):
             return
+        if self.parameters.held is not None:        # no wrench comes to switch on: now
+            self.parameters.apply_held(None)
         self.get_logger().warning(
             f'no wrench for {self._watch.silence_s(now_ns):.3f} s: zero brake torque',
             throttle_duration_sec=5.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 from typing import Callable
 
@@ -55,4 +56,6 @@ def new_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(f'{text}: folder {folder} does not exist')
     if path.is_dir():
         raise argparse.ArgumentTypeError(f'{text} is a folder')
+    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f'{text}: not writable')
     return path

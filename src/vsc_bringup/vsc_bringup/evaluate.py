@@ -212,15 +212,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     local_environment(os.environ)
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = args.out or Path('bags') / 'runs' / f'evaluation_{stamp}'
+    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if given:                           # checked now: room for every worker's id from it
+        from vsc_bringup import domains
+        try:
+            domains.parse_id(given, args.workers)
+        except ValueError as err:
+            print(f'vsc_evaluate: ROS_DOMAIN_ID for {args.workers} workers: {err}',
+                  file=sys.stderr)
+            return 2
     _exit_on_signals()
-    try:
-        failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
-                          controllers=args.controllers, paper_duration=args.paper_duration,
-                          amplitude_stride=args.amplitude_stride, paper=not args.no_paper,
-                          fmvss=not args.no_fmvss, backend=args.backend)
-    except ValueError as err:           # a ROS_DOMAIN_ID that leaves no room for the workers
-        print(f'vsc_evaluate: {err}', file=sys.stderr)
-        return 2
+    failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
+                      controllers=args.controllers, paper_duration=args.paper_duration,
+                      amplitude_stride=args.amplitude_stride, paper=not args.no_paper,
+                      fmvss=not args.no_fmvss, backend=args.backend)
     return 0 if failed == 0 else 1
 
 
@@ -230,11 +235,14 @@ def _exit_on_signals() -> None:
     workers running, writing bags."""
     import signal
 
+    signals = [s for s in (signal.SIGTERM, getattr(signal, 'SIGHUP', None)) if s is not None]
+
     def leave(signum, frame) -> None:  # noqa: ANN001
+        for sig in (*signals, signal.SIGINT):   # once: the clean-up itself is not cut short
+            signal.signal(sig, signal.SIG_IGN)
         raise SystemExit(128 + signum)
-    for sig in (signal.SIGTERM, getattr(signal, 'SIGHUP', None)):
-        if sig is not None:
-            signal.signal(sig, leave)
+    for sig in signals:
+        signal.signal(sig, leave)
 
 
 if __name__ == '__main__':

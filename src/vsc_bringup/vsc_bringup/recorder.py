@@ -26,7 +26,8 @@ used instead (the bag's time axis stays one; its own clock, wall time unless
 the recorder's own clock (``get_clock()``, read when the message is taken); such messages are
 counted in :attr:`Recorder.fallback_counts`. So is a message stamped more than
 :data:`AHEAD_OF_CLOCK_NS` (1 s) past the last ``/clock`` recorded: a publisher on another
-clock, or a corrupt stamp (one message stamped in 2038 made a bag 68 years long). The
+clock, or a corrupt stamp (one message stamped in 2038 made a bag 68 years long), and a
+``/clock`` more than :data:`CLOCK_JUMP_NS` (an hour) past the last one. The
 recorder records bytes as they come, decodable or not; the project's readers skip, and
 count, those that do not decode (:func:`vsc_bringup.bag.reader.read_with_mcap`).
 The publish time stored is the same stamp. (Taking a message also gives its DDS source
@@ -75,6 +76,9 @@ __all__ = ['DEFAULT_TOPICS', 'Recorder', 'message_class', 'main']
 #: A message stamped more than this past the last ``/clock`` recorded is not of the run's
 #: time (a publisher on another clock, a corrupt stamp): filed at the last stamp instead.
 AHEAD_OF_CLOCK_NS = 1_000_000_000
+#: A ``/clock`` more than this past the last one is no clock of the run (a corrupt or foreign
+#: one): filed at the last stamp and counted, and the time axis stays where it was.
+CLOCK_JUMP_NS = 3600 * 1_000_000_000
 
 #: Every topic of the stack (vsc_plant.interface) and its type.
 DEFAULT_TOPICS: dict[str, str] = {
@@ -242,10 +246,10 @@ class Recorder(Node):
                 write(topic, data, last[0] if last[0] is not None else 0)
             return on_event
 
-        if topic == interface.CLOCK:       # the time axis itself: taken as it comes
-            def on_clock(data: bytes) -> None:
+        if topic == interface.CLOCK:       # the time axis itself: taken as it comes, going back
+            def on_clock(data: bytes) -> None:    # (a new run) or on, but not an hour ahead
                 stamp = header_stamp_ns(data)
-                if stamp is None:
+                if stamp is None or (clock[0] is not None and stamp - clock[0] > CLOCK_JUMP_NS):
                     stamp = fallback()
                 else:
                     last[0] = clock[0] = stamp

@@ -322,8 +322,9 @@ def read_topics(bag: Path | str) -> dict[str, BagTopic]:
 
 def select_topics(available: Mapping[str, BagTopic], requested: Sequence[str] | None = None,
                   clock: bool = True) -> list[str]:
-    """The topics to publish: all of the bag's (or ``requested``), plus ``/clock`` unless
-    ``clock`` is False; topics without messages are left out. Unknown names raise."""
+    """The topics to publish: all of the bag's but ``/parameter_events`` (or ``requested``),
+    plus ``/clock`` unless ``clock`` is False; topics without messages are left out. Unknown
+    names raise."""
     if requested:
         unknown = [t for t in requested if t not in available]
         if unknown:
@@ -331,7 +332,9 @@ def select_topics(available: Mapping[str, BagTopic], requested: Sequence[str] | 
                               f"{', '.join(sorted(available))})")
         chosen = list(dict.fromkeys(requested))
     else:
-        chosen = list(available)
+        # not /parameter_events unless named: played, it would announce parameter changes
+        # of /controller and /allocator that the live nodes never made
+        chosen = [t for t in available if t != itf.PARAMETER_EVENTS]
     if clock and itf.CLOCK in available and itf.CLOCK not in chosen:
         chosen.insert(0, itf.CLOCK)
     if not clock:

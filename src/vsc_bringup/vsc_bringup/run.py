@@ -270,13 +270,13 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        stop.__exit__()
-        result.stopped = result.stopped or stop.requested
         if recorder is not None:
             _close_recorder(recorder, result)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=context)
+        stop.__exit__()             # only now: a second signal must not cut the bag's close
+        result.stopped = result.stopped or stop.requested
     return result
 
 
@@ -483,8 +483,6 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        stop.__exit__()
-        result.stopped = stop.requested
         for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -496,6 +494,8 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
         if recorder is not None:
             _close_recorder(recorder, result)
         rclpy.try_shutdown(context=context)
+        stop.__exit__()             # only now: a second signal must not cut the bag's close
+        result.stopped = stop.requested
     if recorder is not None:
         result.sim_time, result.periods = simulated_span(recorder.end_messages(itf.CLOCK),
                                                          _control_period(ros_args))

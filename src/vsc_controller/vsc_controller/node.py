@@ -304,6 +304,8 @@ class ControllerNode(Node):
         if not self._watch.expired(now_ns):
             return
         self.counts['timeout'] = self._watch.trips
+        if self.parameters.held is not None:        # no state comes to switch on: now
+            self.parameters.apply_held(None)
         self.get_logger().warning(
             f'no complete state for {self._watch.silence_s(now_ns):.3f} s '
             f'(controller.state_timeout {self._timeout_ns * 1e-9:g} s): zero output',
@@ -409,6 +411,8 @@ class ControllerNode(Node):
         self.get_logger().info(
             f'state time went back from {last * 1e-9:.3f} s to {key * 1e-9:.3f} s: '
             'a new run; the controller starts again from its initial state')
+        if self.parameters.held is not None:        # a change held for the old run's time
+            self.parameters.apply_held(None)
         self.controller.reset()
         self._prev_ns = None
         self._last = ControllerOutput.zero()

@@ -203,11 +203,14 @@ class RuntimeParameters:
             apply()
             self._node.get_logger().info(f'parameters changed at run time: {changed}')
 
-    def apply_held(self, stamp_ns: int) -> None:
+    def apply_held(self, stamp_ns: int | None) -> None:
         """Before the node uses a state stamped ``stamp_ns``: switch to a held change whose
-        time is before it (call only while :attr:`held` is not None, the hot path's test)."""
+        time is before it (call only while :attr:`held` is not None, the hot path's test).
+        ``None``: switch now, whatever the time: the node starts a new run (its time went back
+        below the change's, which would otherwise wait for the new run to pass the old clock)
+        or its input has stopped (its watchdog tripped: no state may come to switch on)."""
         held = self.held
-        if held is not None and stamp_ns > held[0]:
+        if held is not None and (stamp_ns is None or stamp_ns > held[0]):
             self.held = None
             for switch in held[1]:
                 switch()
@@ -383,6 +386,20 @@ def spin_until_done(executor: rclpy.executors.Executor, done: Future | None = No
         executor.spin_until_future_complete(done, timeout_sec=poll_s)
 
 
+def _leave_the_terminal() -> None:
+    """After a hang-up, writing to the terminal fails (EIO) and would raise out of the
+    clean-up: standard output and error that are a terminal go to /dev/null instead."""
+    import os
+    for fd in (1, 2):
+        try:
+            if os.isatty(fd):
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, fd)
+                os.close(null)
+        except OSError:
+            pass
+
+
 class StopOnSignals:
     """Context manager: SIGINT, SIGTERM and SIGHUP (the terminal closed) set :attr:`requested`
     instead of killing the process.
@@ -406,7 +423,10 @@ class StopOnSignals:
         # Only flags are set here: the handler runs between two bytecodes of whatever
         # callback the executor is in. ``on_signal`` must be as light (e.g. a node's
         # request_stop, which its own callbacks act on).
+        import signal
         self.requested = True
+        if signum == getattr(signal, 'SIGHUP', None):
+            _leave_the_terminal()
         if self.on_signal is not None:
             self.on_signal()
 

@@ -23,9 +23,10 @@ Semantics, compared with ``BagWriter``:
 The child is forked (a few milliseconds; ``spawn`` and ``forkserver`` would start an
 interpreter and re-import the main module). Forked from a process that runs DDS threads, it
 touches nothing of theirs: its first act is to close every inherited file descriptor but
-its pipe and the standard streams, it freezes what it inherited out of the garbage
-collector's reach (``gc.freeze``: a collection in the child must not run the destructors of
-the parent's rclpy objects), and it runs only this module and ``BagWriter``. (Once in three
+its pipe and the standard streams, what it inherited is out of the garbage collector's reach
+(the parent calls ``gc.freeze`` with the collector off just before the fork: a collection
+in the child must not run the destructors of the parent's rclpy objects), and it runs only
+this module and ``BagWriter``. (Once in three
 full test runs here, 24 Dec. 2026, a child ended with SIGSEGV in a 10 ms run, its bag not
 closed; not reproduced in about 60 runs since, cause not found. The freeze is a precaution
 against the one way known to reach the parent's objects; ``faulthandler`` makes the child
@@ -33,6 +34,7 @@ print its stack if it happens again.)
 """
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import pickle
@@ -69,12 +71,10 @@ def _child_main(conn: Any, path: str, kwargs: dict[str, Any],
                 cpus: set[int] | None = None) -> None:
     """The child: one BagWriter, fed by batches and commands until close or EOF."""
     import faulthandler
-    import gc
     import signal
-    # Everything inherited from the parent stays as it is: a collection in the child must not
-    # free the parent's objects (rclpy and DDS handles whose threads did not come along), so
-    # they go to the collector's permanent generation. And a crash leaves a traceback.
-    gc.freeze()
+    # What the child inherited is frozen (the parent froze it before the fork, with the
+    # collector off): collect only the child's own objects from here. A crash leaves a stack.
+    gc.enable()
     try:
         faulthandler.enable(file=2)               # the process's stderr, whatever sys.stderr is
     except (OSError, ValueError):
@@ -181,7 +181,18 @@ class BagWriterProcess:
         self._proc = ctx.Process(target=_child_main,
                                  args=(child_conn, str(self.path), kwargs, cpus),
                                  name=f'bag writer {self.path.name}', daemon=False)
-        self._proc.start()
+        # The child must never collect what it inherits (the parent's rclpy and DDS handles,
+        # whose threads do not come along): frozen, as CPython advises for fork without exec,
+        # before the fork, so that not even the child's start-up collects them.
+        collecting = gc.isenabled()
+        gc.disable()
+        gc.freeze()
+        try:
+            self._proc.start()
+        finally:
+            gc.unfreeze()
+            if collecting:
+                gc.enable()
         child_conn.close()
         if not self._conn.poll(start_timeout):
             self._proc.kill()
