@@ -56,8 +56,11 @@ def test_mu_is_refused_by_its_flag_not_by_the_parameter_it_sets(tmp_path, capsys
     which the user never set."""
     assert run.main(['--mu', '0.05', '--bag', str(tmp_path / 'b')]) == 2
     err = capsys.readouterr().err
-    assert '--mu 0.05: must be in [0.05556, 2]' in err and 'parameter' not in err.split(':')[1]
+    assert '--mu 0.05: must be in [0.05556, 1.5]' in err and 'parameter' not in err.split(':')[1]
     assert not (tmp_path / 'b').exists()
+    # the plant's own mu stops at 1.5 (the range said 2, and 1.8 was refused as 'mu')
+    assert run.main(['--mu', '1.8', '--bag', str(tmp_path / 'b')]) == 2
+    assert '--mu 1.8: must be in' in capsys.readouterr().err
 
 
 @pytest.mark.ros

@@ -104,7 +104,8 @@ from sensor_msgs.msg import JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  LogThrottle, ahead_of_clock, by_prefix, clock_stamp, declare,
+                                  LogThrottle, NameLayouts, ahead_of_clock, by_prefix,
+                                  clock_stamp, declare,
                                   declare_vehicle, declare_writable, joint_indices, main_for,
                                   starts_new_run, warn_if_clock_stands)
 
@@ -185,7 +186,7 @@ class AllocatorNode(Node):
         self._odom: deque[tuple[int, float, float, float]] = deque(maxlen=_BUFFER)
         self._joints: deque[tuple[int, tuple[float, float], tuple[float, ...]]] = deque(
             maxlen=_BUFFER)
-        self._layouts: dict[tuple[str, ...], Any] = {}   # joint-name lists seen -> indices
+        self._layouts = NameLayouts(_joint_layout)     # joint-name lists seen -> indices
         self._request = (0.0, 0.0)  # last good (Ur, Uv)
         self._pending: tuple[Any, float, float] | None = None   # wrench waiting for its state
         self._zero_answered_ns = -1     # the last state answered with zero while tripped
@@ -290,12 +291,7 @@ class AllocatorNode(Node):
         except wire.WireError as err:
             self._reject('joint_states', f'malformed: {err}')
             return
-        key = tuple(names)
-        layout = self._layouts.get(key)
-        if layout is None:                  # a name list not seen before: check it once
-            if len(self._layouts) > 16:
-                self._layouts.clear()
-            layout = self._layouts[key] = _joint_layout(names)
+        layout = self._layouts.get(names)
         reason = None
         if isinstance(layout, str):
             reason = layout

@@ -31,7 +31,7 @@ from typing import Sequence
 
 from vsc_bringup.argtypes import at_least
 from vsc_bringup.dds import local_environment
-from vsc_bringup.jobs import Job, JobResult, run_jobs
+from vsc_bringup.jobs import Job, JobResult, given_domain, run_jobs
 from vsc_plant.sim import BACKENDS
 
 CONTROLLERS = {'none': ['--controller', 'none'], 'pi': ['--controller', 'pi'],
@@ -212,15 +212,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     local_environment(os.environ)
     stamp = dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = args.out or Path('bags') / 'runs' / f'evaluation_{stamp}'
-    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if given:                           # checked now: room for every worker's id from it
-        from vsc_bringup import domains
-        try:
-            domains.parse_id(given, args.workers)
-        except ValueError as err:
-            print(f'vsc_evaluate: ROS_DOMAIN_ID for {args.workers} workers: {err}',
-                  file=sys.stderr)
-            return 2
+    try:
+        given_domain(args.workers)      # checked now, before anything runs
+    except ValueError as err:
+        print(f'vsc_evaluate: {err}', file=sys.stderr)
+        return 2
     _exit_on_signals()
     failed = evaluate(out, workers=args.workers, vehicles=args.vehicles,
                       controllers=args.controllers, paper_duration=args.paper_duration,

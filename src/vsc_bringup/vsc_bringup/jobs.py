@@ -42,17 +42,26 @@ class JobResult:
     summary: str = ''
 
 
+def given_domain(workers: int) -> int | None:
+    """The first worker's domain id if ``ROS_DOMAIN_ID`` is set (the workers take it and the
+    ids after it, as given: moved into 1..100 they would share the ids tests claim), else
+    None; ValueError naming the variable if it leaves no room for ``workers`` ids."""
+    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if not given:
+        return None
+    try:
+        return domains.parse_id(given, workers)
+    except ValueError as err:
+        raise ValueError(f'ROS_DOMAIN_ID for {workers} workers: {err}') from None
+
+
 def worker_domains(workers: int) -> tuple[list[int], list[domains.Domain]]:
     """Domain ids for ``workers`` workers, and the claims that hold them (release them when
     the workers are done). With ``ROS_DOMAIN_ID`` set: that id and the ones after it, as
     given (not claimed); else ids claimed from :mod:`vsc_bringup.domains`, which no other
     run of this project on the machine uses."""
-    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
-    if given:                   # as given: moved into 1..100 it would share the claimed ids
-        try:
-            base = domains.parse_id(given, workers)
-        except ValueError as err:
-            raise ValueError(f'ROS_DOMAIN_ID for {workers} workers: {err}') from None
+    base = given_domain(workers)
+    if base is not None:
         return list(range(base, base + workers)), []
     claims = []
     try:

@@ -177,19 +177,32 @@ def overrides_from_flags(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def mu_flag_range() -> tuple[float, float]:
+    """The ``--mu`` values whose road scale (the plant's ``mu``) and friction estimates
+    (:data:`TYRE_PEAK_FRICTION` mu, :data:`TYRE_BRAKE_FRICTION` mu) are all within the
+    parameters' own ranges, read from their specs."""
+    from vsc_allocator.allocation import ALLOCATION_SPECS
+    from vsc_controller.node import node_specs
+    from vsc_plant.sim import SIM_SPECS
+
+    def spec(specs) -> Any:
+        return next(s for s in specs if s.name == 'mu')
+    scaled = ((spec(SIM_SPECS), 1.0), (spec(node_specs()), TYRE_PEAK_FRICTION),
+              (spec(ALLOCATION_SPECS), TYRE_BRAKE_FRICTION))
+    return (max(s.lo / k for s, k in scaled), min(s.hi / k for s, k in scaled))
+
+
 def check_mu_flag(mu: float | None) -> None:
-    """Refuse a ``--mu`` whose road scale or friction estimates (0.9 mu, 1.0 mu) are
-    outside the ranges of the plant's ``mu``, ``controller.mu`` and ``allocator.mu``
-    (0.05-2), naming the flag (the node's message named a parameter the user never set)."""
+    """Refuse a ``--mu`` outside :func:`mu_flag_range`, naming the flag (the node's message
+    named a parameter the user never set)."""
     if mu is None:
         return
-    low = 0.05 / min(TYRE_PEAK_FRICTION, TYRE_BRAKE_FRICTION, 1.0)
-    high = 2.0 / max(TYRE_PEAK_FRICTION, TYRE_BRAKE_FRICTION, 1.0)
+    low, high = mu_flag_range()
     if not low <= mu <= high:
         raise ParameterError(f'--mu {mu:g}: must be in [{low:.4g}, {high:g}] (the plant\'s mu '
                              f'range, and the friction {TYRE_PEAK_FRICTION} mu and '
                              f'{TYRE_BRAKE_FRICTION} mu it gives the controller and the '
-                             'allocator within theirs, 0.05-2)')
+                             'allocator within theirs)')
 
 
 def ros_arguments(scenario: Path, overrides: Sequence[str], extra: Sequence[str]) -> list[str]:
@@ -229,55 +242,62 @@ def run_in_process(ros_args: list[str], bag: Path, *, executor: str = 'events',
                **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes: list[rclpy.node.Node] = []
     recorder = None
-    stop = StopOnSignals()          # from here: a signal while building or matching ends the
-    stop.__enter__()                # run as one while it steps (the bag closed, nothing left)
-    try:
-        build_nodes(context, nodes, expected_subscribers=3)
-        plant = nodes[0]
-        stop.on_signal = plant.request_stop
-        params = {n.get_name(): _node_parameters(n) for n in nodes}
-        recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
-                            compression=compression, writer=bag_writer,
-                            writer_cpus=writer_cpus)
-        ex = make_executor(context, executor)
-        for n in (*nodes, recorder):
-            ex.add_node(n)
-        _wait_for_matches(ex, recorder, plant, should_stop=stop)
-        # record after each answer, while the loop waits, not inside its latency
-        plant.after_answer = recorder.poll
-        start = time.monotonic()
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        timer = plant.create_timer(progress_s, lambda: _progress(plant, start, plant.duration),
-                                   clock=wall) if progress_s > 0 else None
-        if not stop.requested:
-            plant.start()
-            spin_until_done(ex, plant.done, context, should_stop=stop)
-        if stop.requested:
-            print('vsc_run: stopped by a signal; closing the bag', file=sys.stderr)
-        result.wall_time = time.monotonic() - start
-        if timer is not None:
-            timer.cancel()
-        # let the answers to the last state reach the recorder
-        _drain(ex, recorder)
-        result.stopped = stop.requested
-        result.completed = (plant.duration == 0.0 and stop.requested and plant.k > 0) or (
-            plant.done.done() and not stop.requested and plant.reached_duration)
-        result.sim_time, result.periods, result.misses = plant.sim.t, plant.k, plant.misses
-        result.latencies, result.late_answers = list(plant.latencies), plant.late_answers
-        result.skipped_ticks, result.lost_periods = plant.skipped_ticks, plant.lost_periods
-        result.mode = plant.mode
-        ex.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if recorder is not None:
-            _close_recorder(recorder, result)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown(context=context)
-        stop.__exit__()             # only now: a second signal must not cut the bag's close
-        result.stopped = result.stopped or stop.requested
+    # From here a signal while building or matching ends the run as one while it steps,
+    # and the handlers stay until the bag is closed (a second signal must not cut it).
+    with StopOnSignals() as stop:
+        try:
+            build_nodes(context, nodes, expected_subscribers=3)
+            plant = nodes[0]
+            stop.on_signal = plant.request_stop
+            params = {n.get_name(): _node_parameters(n) for n in nodes}
+            recorder = Recorder(bag_dir=bag, context=context, parameters_to_store=params,
+                                compression=compression, writer=bag_writer,
+                                writer_cpus=writer_cpus)
+            ex = make_executor(context, executor)
+            for n in (*nodes, recorder):
+                ex.add_node(n)
+            _wait_for_matches(ex, recorder, plant, should_stop=stop)
+            # record after each answer, while the loop waits, not inside its latency
+            plant.after_answer = recorder.poll
+            start = time.monotonic()
+            wall = Clock(clock_type=ClockType.STEADY_TIME)
+            timer = plant.create_timer(
+                progress_s, lambda: _progress(plant, start, plant.duration),
+                clock=wall) if progress_s > 0 else None
+            if not stop.requested:
+                plant.start()
+                spin_until_done(ex, plant.done, context, should_stop=stop)
+            if stop.requested:
+                print('vsc_run: stopped by a signal; closing the bag', file=sys.stderr)
+            result.wall_time = time.monotonic() - start
+            if timer is not None:
+                timer.cancel()
+            # let the answers to the last state reach the recorder
+            _drain(ex, recorder)
+            result.completed = _completed(
+                ended=plant.done.done() and plant.reached_duration,
+                until_stopped=plant.duration == 0.0, stopped=stop.requested, stepped=plant.k > 0)
+            result.sim_time, result.periods, result.misses = plant.sim.t, plant.k, plant.misses
+            result.latencies, result.late_answers = list(plant.latencies), plant.late_answers
+            result.skipped_ticks, result.lost_periods = plant.skipped_ticks, plant.lost_periods
+            result.mode = plant.mode
+            ex.shutdown()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if recorder is not None:
+                _close_recorder(recorder, result)
+            for n in nodes:
+                n.destroy_node()
+            rclpy.try_shutdown(context=context)
+    result.stopped = stop.requested
     return result
+
+
+def _completed(*, ended: bool, until_stopped: bool, stopped: bool, stepped: bool) -> bool:
+    """Whether a run went to its end: the plant ended its ``duration`` with no signal, or,
+    with ``duration`` 0 ("until stopped"), a signal ended it once it had stepped."""
+    return (ended and not stopped) or (until_stopped and stopped and stepped)
 
 
 def _close_recorder(recorder, result: RunResult) -> None:
@@ -424,78 +444,79 @@ def run_processes(ros_args: list[str], bag: Path, *, progress_s: float = 5.0,
     rclpy.init(args=ros_args, context=context,
                **({'domain_id': domain_id} if domain_id is not None else {}))
     recorder = None
-    stop = StopOnSignals()          # from here: no node outlives a signal, even in start-up
-    stop.__enter__()
-    try:
-        recorder = Recorder(bag_dir=bag, context=context, compression=compression,
-                            writer=bag_writer,
-                            parameters_to_store={'ros_args': ros_args, 'processes': True})
-        ex = make_executor(context, executor)
-        ex.add_node(recorder)
-        start = time.monotonic()
-        commands = {name: _executable(name) + ros_args for name in ('controller', 'allocator')}
-        for name, cmd in commands.items():
-            procs[name] = _start(name, cmd, env)
-        # start the plant only once the recorder hears the controller and allocator
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and not stop.requested and not recorder_matched(
-                recorder, only=(itf.WRENCH, itf.REFERENCE, itf.ESTIMATE, itf.BRAKE_TORQUE)):
-            ex.spin_once(timeout_sec=0.02)
-        if stop.requested:
-            raise KeyboardInterrupt     # the finally below ends the two nodes started
-        procs['plant'] = _start('plant', _executable('plant') + ros_args
-                                + ['-p', 'expected_subscribers:=3'], env)
-        # a bag alone says how it was made: every node's parameters, from its services
-        stored: dict[str, Any] = {'ros_args': ros_args, 'processes': True}
-        for name in NODE_NAMES:
-            params = None if stop.requested else fetch_parameters(recorder, ex, name)
-            if params is not None:
-                stored[name] = params
-            else:
-                print(f'vsc_run: could not read the parameters of {name}', file=sys.stderr)
-        recorder.store_parameters(stored)
-        last = time.monotonic()
-        never = rclpy.task.Future()
-        while procs['plant'].poll() is None and context.ok() and not stop.requested:
-            # spin in slices (spin_once would handle one message per call and fall behind)
-            ex.spin_until_future_complete(never, timeout_sec=0.05)
+    # From here no node outlives a signal, even in start-up, and the handlers stay until the
+    # bag is closed (a second signal must not cut it).
+    with StopOnSignals() as stop:
+        try:
+            recorder = Recorder(bag_dir=bag, context=context, compression=compression,
+                                writer=bag_writer,
+                                parameters_to_store={'ros_args': ros_args, 'processes': True})
+            ex = make_executor(context, executor)
+            ex.add_node(recorder)
+            start = time.monotonic()
+            commands = {name: _executable(name) + ros_args for name in ('controller', 'allocator')}
             for name, cmd in commands.items():
-                status = procs[name].poll()
-                if status is not None and name not in result.node_exits \
-                        and not stop.requested:       # (Ctrl-C signals them too)
-                    result.node_exits[name] = status
-                    _report_exit(name, status, cmd, env)
-            if progress_s > 0 and time.monotonic() - last > progress_s:
-                last = time.monotonic()
-                counts = recorder.counts
-                print(f'  {counts.get(itf.CLOCK, 0)} states recorded, '
-                      f'{counts.get(itf.WRENCH, 0)} wrenches, '
-                      f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
-                      f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
-        result.wall_time = time.monotonic() - start
-        # the answers to the last state, from the other processes: at most 5 s (it returns
-        # when they are in; on a loaded machine 1 s lost the last answers now and then)
-        _drain(ex, recorder, timeout=5.0)
-        until_stopped = float(node_parameter(ros_args, 'duration', 10.0)) == 0.0
-        result.completed = (procs['plant'].poll() == 0 and not stop.requested) or (
-            until_stopped and stop.requested and recorder.counts.get(itf.CLOCK, 0) > 0)
-        ex.shutdown()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs.values():
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        if recorder is not None:
-            _close_recorder(recorder, result)
-        rclpy.try_shutdown(context=context)
-        stop.__exit__()             # only now: a second signal must not cut the bag's close
-        result.stopped = stop.requested
+                procs[name] = _start(name, cmd, env)
+            # start the plant only once the recorder hears the controller and allocator
+            deadline = time.monotonic() + 20.0
+            while time.monotonic() < deadline and not stop.requested and not recorder_matched(
+                    recorder, only=(itf.WRENCH, itf.REFERENCE, itf.ESTIMATE, itf.BRAKE_TORQUE)):
+                ex.spin_once(timeout_sec=0.02)
+            if stop.requested:
+                raise KeyboardInterrupt     # the finally below ends the two nodes started
+            procs['plant'] = _start('plant', _executable('plant') + ros_args
+                                    + ['-p', 'expected_subscribers:=3'], env)
+            # a bag alone says how it was made: every node's parameters, from its services
+            stored: dict[str, Any] = {'ros_args': ros_args, 'processes': True}
+            for name in NODE_NAMES:
+                params = None if stop.requested else fetch_parameters(recorder, ex, name)
+                if params is not None:
+                    stored[name] = params
+                else:
+                    print(f'vsc_run: could not read the parameters of {name}', file=sys.stderr)
+            recorder.store_parameters(stored)
+            last = time.monotonic()
+            never = rclpy.task.Future()
+            while procs['plant'].poll() is None and context.ok() and not stop.requested:
+                # spin in slices (spin_once would handle one message per call and fall behind)
+                ex.spin_until_future_complete(never, timeout_sec=0.05)
+                for name, cmd in commands.items():
+                    status = procs[name].poll()
+                    if status is not None and name not in result.node_exits \
+                            and not stop.requested:       # (Ctrl-C signals them too)
+                        result.node_exits[name] = status
+                        _report_exit(name, status, cmd, env)
+                if progress_s > 0 and time.monotonic() - last > progress_s:
+                    last = time.monotonic()
+                    counts = recorder.counts
+                    print(f'  {counts.get(itf.CLOCK, 0)} states recorded, '
+                          f'{counts.get(itf.WRENCH, 0)} wrenches, '
+                          f'{counts.get(itf.BRAKE_TORQUE, 0)} brake answers, '
+                          f'{last - start:6.1f} s wall', file=sys.stderr, flush=True)
+            result.wall_time = time.monotonic() - start
+            # the answers to the last state, from the other processes: at most 5 s (it returns
+            # when they are in; on a loaded machine 1 s lost the last answers now and then)
+            _drain(ex, recorder, timeout=5.0)
+            result.completed = _completed(
+                ended=procs['plant'].poll() == 0,
+                until_stopped=float(node_parameter(ros_args, 'duration', 10.0)) == 0.0,
+                stopped=stop.requested, stepped=recorder.counts.get(itf.CLOCK, 0) > 0)
+            ex.shutdown()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.send_signal(signal.SIGINT)
+            for p in procs.values():
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            if recorder is not None:
+                _close_recorder(recorder, result)
+            rclpy.try_shutdown(context=context)
+    result.stopped = stop.requested
     if recorder is not None:
         result.sim_time, result.periods = simulated_span(recorder.end_messages(itf.CLOCK),
                                                          _control_period(ros_args))

@@ -102,9 +102,10 @@ from sensor_msgs.msg import Imu, JointState
 from vsc_plant import interface, wire
 from vsc_plant.paramspec import ParameterError, ParamSpec
 from vsc_plant.ros_common import (STREAM_QOS, DiagnosticsReporter, RuntimeParameters, Watchdog,
-                                  LogThrottle, ahead_of_clock, by_prefix, clock_stamp, declare,
-                                  declare_vehicle, declare_writable, joint_indices, main_for,
-                                  starts_new_run, warn_if_clock_stands)
+                                  LogThrottle, NameLayouts, ahead_of_clock, by_prefix,
+                                  clock_stamp, declare, declare_vehicle, declare_writable,
+                                  joint_indices, main_for, starts_new_run,
+                                  warn_if_clock_stands)
 
 from vsc_controller.base import (MIN_SPEED_SPEC, Controller, ControllerInput,
                                  ControllerOutput, make_controller, registered)
@@ -224,7 +225,9 @@ class ControllerNode(Node):
                        'bad_output': 0, 'timeout': 0, 'new_run': 0, 'future': 0,
                        'ignored_joints': 0}
         self._log_due = LogThrottle(5.0).due
-        self._joint_layouts: dict[tuple[str, ...], int | str] = {}
+        # the index of steering_wheel in a joint-name list, or why the list is refused
+        self._joint_layouts = NameLayouts(
+            lambda names: joint_indices(names, (interface.STEERING_WHEEL,)))
         self.diagnostics = DiagnosticsReporter(
             self, 'inputs',
             lambda: {**self.counts, 'late': self._sync.late, 'incomplete': self._sync.incomplete},
@@ -360,13 +363,7 @@ class ControllerNode(Node):
         """Whether a decoded joint state can be the plant's: ``steering_wheel`` named once,
         positions and velocities one per name. Else it is ignored, counted and logged."""
         names, position, velocity = msg[2], msg[3], msg[4]
-        key = tuple(names)
-        layout = self._joint_layouts.get(key)
-        if layout is None:                  # a name list not seen before: check it once
-            if len(self._joint_layouts) > 16:
-                self._joint_layouts.clear()
-            found = joint_indices(names, (interface.STEERING_WHEEL,))
-            layout = self._joint_layouts[key] = found if isinstance(found, str) else found[0]
+        layout = self._joint_layouts.get(names)
         if isinstance(layout, str):
             reason = layout
         elif len(position) != len(names) or len(velocity) != len(names):

@@ -352,9 +352,6 @@ class PlantNode(Node):
         """Whether simulation time has reached ``duration`` (> 0), to half an RK4 step."""
         return self.duration > 0.0 and self.sim.t >= self.duration - 0.5 * self.sim.config.dt
 
-    def _finished(self) -> bool:
-        return self.reached_duration
-
     def request_stop(self) -> None:
         """End at the next step (safe to call from a signal handler: only sets a flag)."""
         self._stop_requested = True
@@ -366,7 +363,7 @@ class PlantNode(Node):
 
     def _step(self) -> bool:
         """Integrate one control period with the held torque; False once finished."""
-        if self.done.done() or self._finished() or self._stop_requested:
+        if self.done.done() or self.reached_duration or self._stop_requested:
             self._finish()
             return False
         try:
@@ -454,7 +451,7 @@ class PlantNode(Node):
         if self._ahead:                 # the first one was integrated in advance
             self._ahead = False
             done = 1
-        while done < due and not (self._finished() or self._stop_requested):
+        while done < due and not (self.reached_duration or self._stop_requested):
             self._apply_newest_torque()
             if not self._step():        # a non-finite state: the node has finished
                 return

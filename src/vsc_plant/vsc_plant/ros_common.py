@@ -264,6 +264,26 @@ def joint_indices(names: Sequence[str], wanted: Sequence[str]) -> tuple[int, ...
     return tuple(index[n] for n in wanted)
 
 
+class NameLayouts:
+    """``get(names)`` is ``layout(names)`` for a JointState's name list, worked out once per
+    list seen (a stream's names rarely change: the 1 kHz path pays a dictionary look-up);
+    at most ``size`` lists are kept, so a publisher that varies its names holds no memory."""
+
+    def __init__(self, layout: Callable[[Sequence[str]], Any], size: int = 16) -> None:
+        self._layout = layout
+        self._size = size
+        self._seen: dict[tuple[str, ...], Any] = {}
+
+    def get(self, names: Sequence[str]) -> Any:
+        key = tuple(names)
+        found = self._seen.get(key)
+        if found is None:
+            if len(self._seen) >= self._size:
+                self._seen.clear()
+            found = self._seen[key] = self._layout(names)
+        return found
+
+
 def ahead_of_clock(node: Node, ns: int, tolerance_ns: int) -> int | None:
     """How far [ns] a message stamped ``ns`` is ahead of the node's clock if that is more
     than ``tolerance_ns``, else None (also while the clock reads 0: no time to compare with).
@@ -571,10 +591,6 @@ def warn_if_clock_stands(node: Node, now_ns: int, what: str) -> None:
             'stay inactive until /clock comes; publish /clock, or -p use_sim_time:=false')
 
 
-#: the last time builtin_interfaces/Time can hold (int32 seconds) [ns]
-_LAST_TIME_NS = 2**31 * 1_000_000_000 - 1
-
-
 class DiagnosticsReporter:
     """Publishes a node's fault counters on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 
@@ -609,10 +625,11 @@ class DiagnosticsReporter:
     def publish(self) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
+        from vsc_plant import wire
         msg = DiagnosticArray(status=[self.status()])
         # a clock outside builtin_interfaces/Time (negative, past 2038) stamps the nearest end
-        ns = min(max(self._stamp_ns(), 0), _LAST_TIME_NS)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        ns = min(max(self._stamp_ns(), 0), wire.LAST_TIME_NS)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = wire.time_of(ns)
         self._pub.publish(msg)
 
     def status(self) -> Any:

@@ -32,6 +32,8 @@ LITTLE = b'\x00\x01\x00\x00'
 
 _TIME = struct.Struct('<iI')
 NS_PER_S = 1_000_000_000
+#: The times builtin_interfaces/Time can hold (int32 seconds, nanosec below 1e9) [ns]
+FIRST_TIME_NS, LAST_TIME_NS = -2**31 * NS_PER_S, 2**31 * NS_PER_S - 1
 
 
 class WireError(ValueError):
@@ -254,11 +256,10 @@ def time_of(ns: int) -> tuple[int, int]:
     WireError if the seconds do not fit the message's int32 (a clock beyond 2038-01-19 on the
     Unix epoch, or a /clock that a publisher set there): such a time cannot be stamped.
     """
-    sec, nsec = divmod(ns, NS_PER_S)
-    if not -2**31 <= sec < 2**31:
+    if not FIRST_TIME_NS <= ns <= LAST_TIME_NS:
         raise WireError(f'{ns * 1e-9:.9g} s does not fit builtin_interfaces/Time '
                         '(int32 seconds)')
-    return sec, nsec
+    return divmod(ns, NS_PER_S)
 
 
 def _bad_nanosec(nsec: int) -> WireError:
