@@ -11,28 +11,51 @@ publishes brake torque and yaw moment.
 Two transports: ``typed`` (message objects published and taken, rclpy converting them) and
 ``wire`` (what the nodes do: bytes built by :mod:`vsc_plant.wire` published, raw
 subscriptions, stamps decoded by the stub controller and allocator as the real ones do).
+
+Two modes: lockstep (:func:`ceiling_steps_per_s`, the next state as soon as the answer is
+back) and real time (:func:`realtime_ceiling`: the stub plant publishes on a 1 kHz steady
+timer, as the plant does in ``--mode realtime``, and counts what the plant counts: states
+not answered before the next tick, ticks the timer dropped, the loop latency). The real-time
+ceiling is what this machine, rclpy and these topics allow with no physics and no control:
+where it has late answers, the real loop cannot have none.
 """
 from __future__ import annotations
 
+import contextlib
+import statistics
 import time
+from typing import Iterator
 
 import rclpy
 from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from vsc_bringup import affinity
 from vsc_plant import interface as itf
 from vsc_plant import wire
 from vsc_plant.ros_common import STREAM_QOS, make_executor, spin_until_done
 
 
 class StubPlant(Node):
-    def __init__(self, context, steps: int, raw: bool):
+    """Lockstep by default; with ``period`` [s], a real-time stub (see :meth:`start_realtime`)."""
+
+    def __init__(self, context, steps: int, raw: bool, period: float | None = None):
         super().__init__('stub_plant', context=context)
         self.steps, self.k, self.done, self.raw = steps, 0, Future(), raw
+        self.period = period
+        # real time: what the plant counts (vsc_plant.node, _on_realtime_tick)
+        self.answered = -1                  # the newest step answered
+        self.sent: dict[int, float] = {}    # step -> monotonic time of its publish
+        self.latencies: list[float] = []
+        self.late_answers = self.dropped_ticks = 0
+        self._timer = None
+        self._next_due_ns = 0
         self.pubs = [self.create_publisher(t, n, STREAM_QOS) for t, n in (
             (Clock, itf.CLOCK), (Odometry, itf.ODOM), (Imu, itf.IMU),
             (JointState, itf.JOINT_STATES))]
@@ -60,7 +83,50 @@ class StubPlant(Node):
             stamp.sec, stamp.nanosec = sec, nsec
             pub.publish(msg)
 
+    def start_realtime(self):
+        """Publish step 0, then a state per tick of a steady 1/period timer (the plant's
+        clock for real time): a tick first counts a late answer (the state of the previous
+        tick not answered) and the ticks rcl's timer dropped since the last one."""
+        self._timer = self.create_timer(self.period, self.on_tick,
+                                        clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        self._next_due_ns = self._next_tick_ns()
+        self.send()
+
+    def _next_tick_ns(self) -> int:
+        return time.monotonic_ns() + (self._timer.time_until_next_call() or 0)
+
+    def on_tick(self):
+        if self.done.done():
+            return
+        next_ns = self._next_tick_ns()
+        due = max(round((next_ns - self._next_due_ns) / (self.period * 1e9)), 1)
+        self._next_due_ns = next_ns
+        self.dropped_ticks += due - 1
+        if self.answered != self.k:
+            self.late_answers += 1
+        self.k += 1
+        if self.k >= self.steps:
+            self._timer.cancel()
+            self.done.set_result(True)
+            return
+        self.send()
+
+    def send(self):
+        self.sent[self.k] = time.monotonic()
+        self.publish()
+
     def on_brake(self, msg):
+        if self.period is not None:
+            if self.raw:
+                sec, nsec = wire.decode_joint_state(msg)[0]
+            else:
+                sec, nsec = msg.header.stamp.sec, msg.header.stamp.nanosec
+            k = (sec * 1_000_000_000 + nsec) // 1_000_000
+            sent = self.sent.pop(k, None)
+            if sent is not None:
+                self.latencies.append(time.monotonic() - sent)
+                self.answered = max(self.answered, k)
+            return
         self.k += 1
         if self.k >= self.steps:
             self.done.set_result(True)
@@ -134,15 +200,17 @@ class RawSink(Node):
                                      STREAM_QOS, raw=True)
 
 
-def ceiling_steps_per_s(steps: int = 3000, domain_id: int | None = None,
-                        executor: str = 'events', transport: str = 'wire') -> float:
-    """Lockstep steps per second of the stub loop (``transport``: ``wire`` or ``typed``)."""
+@contextlib.contextmanager
+def _stub_loop(steps: int, domain_id: int | None, executor: str, transport: str,
+               period: float | None = None) -> Iterator[tuple[StubPlant, object, object]]:
+    """The four stub nodes on one executor of a fresh context, the plant's state topics
+    matched by the three subscribers (or 10 s passed); yields (plant, executor, context)."""
     raw = {'wire': True, 'typed': False}[transport]
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, **({'domain_id': domain_id} if domain_id is not None else {}))
     nodes = []
     try:
-        plant = StubPlant(ctx, steps, raw)
+        plant = StubPlant(ctx, steps, raw, period)
         nodes = [plant, StubController(ctx, raw), StubAllocator(ctx, raw), RawSink(ctx)]
         ex = make_executor(ctx, executor)
         for n in nodes:
@@ -152,11 +220,57 @@ def ceiling_steps_per_s(steps: int = 3000, domain_id: int | None = None,
                 plant.pubs[1].get_subscription_count() >= 3
                 and plant.pubs[0].get_subscription_count() >= 3):
             ex.spin_once(timeout_sec=0.01)
-        start = time.monotonic()
-        plant.publish()
-        spin_until_done(ex, plant.done, ctx)
-        return plant.k / (time.monotonic() - start)
+        yield plant, ex, ctx
     finally:
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def ceiling_steps_per_s(steps: int = 3000, domain_id: int | None = None,
+                        executor: str = 'events', transport: str = 'wire') -> float:
+    """Lockstep steps per second of the stub loop (``transport``: ``wire`` or ``typed``)."""
+    with _stub_loop(steps, domain_id, executor, transport) as (plant, ex, ctx):
+        start = time.monotonic()
+        plant.publish()
+        spin_until_done(ex, plant.done, ctx)
+        return plant.k / (time.monotonic() - start)
+
+
+def realtime_ceiling(seconds: float = 60.0, domain_id: int | None = None,
+                     cpu: int | None = None, period: float = 1e-3,
+                     executor: str = 'events', transport: str = 'wire') -> dict[str, float]:
+    """The stub loop in real time for ``seconds``, every thread of it on ``cpu`` (None: not
+    pinned; ``vsc_run --cpu`` pins a real-time run so): the plant's real-time counts.
+
+    Returns ticks, late_answers (states not answered before the next tick), dropped_ticks
+    (ticks rcl's timer dropped after a late one), and latency_p50_ms / latency_p99_ms (from
+    each publish to its answer, late answers included).
+    """
+    steps = max(int(round(seconds / period)), 2)
+    with affinity.pinned(cpu):
+        with _stub_loop(steps, domain_id, executor, transport, period) as (plant, ex, ctx):
+            plant.start_realtime()
+            spin_until_done(ex, plant.done, ctx)
+            lat = sorted(plant.latencies)
+            return {'ticks': plant.k, 'late_answers': plant.late_answers,
+                    'dropped_ticks': plant.dropped_ticks,
+                    'latency_p50_ms': 1e3 * statistics.median(lat) if lat else float('nan'),
+                    'latency_p99_ms': (1e3 * lat[int(0.99 * (len(lat) - 1))] if lat
+                                       else float('nan'))}
+
+
+if __name__ == '__main__':
+    import argparse
+    import json
+    ap = argparse.ArgumentParser(description='the messaging ceiling of the stack\'s topics')
+    ap.add_argument('--realtime', type=float, metavar='SECONDS',
+                    help='the real-time ceiling for SECONDS (default: lockstep steps/s)')
+    ap.add_argument('--cpu', type=int, default=None, help='pin the real-time ceiling to it')
+    ap.add_argument('--transport', choices=('wire', 'typed'), default='wire')
+    ap.add_argument('--domain', type=int, default=None)
+    a = ap.parse_args()
+    if a.realtime:
+        print(json.dumps(realtime_ceiling(a.realtime, a.domain, a.cpu, transport=a.transport)))
+    else:
+        print(ceiling_steps_per_s(3000, a.domain, transport=a.transport))

@@ -230,6 +230,18 @@ def main() -> int:
             f'{rr.lost_periods} periods not integrated')
         row('4. realtime 1 kHz: loop latency p50', 'info', percentile(lat, 50), 'ms', None)
         row('4. realtime 1 kHz: loop latency p99', '< 1', p99, 'ms', p99 < 1.0)
+        # the same 60 s with the stub nodes of the messaging ceiling on the same CPU: what this
+        # machine and rclpy allow these topics in real time with no physics, control or bag
+        from ceiling import realtime_ceiling
+        from vsc_bringup import affinity
+        rc = realtime_ceiling(seconds, _domain(),
+                              affinity.choose(affinity.AUTO, realtime=True, processes=False))
+        row('4. real-time messaging ceiling (the same topics, stubs): late answers', 'info',
+            rc['late_answers'], 'steps', None, 'bench/ceiling.py, pinned as vsc_run pins')
+        row('4. real-time messaging ceiling: ticks dropped', 'info', rc['dropped_ticks'],
+            'ticks', None)
+        row('4. real-time messaging ceiling: latency p99', 'info', rc['latency_p99_ms'], 'ms',
+            None, f"p50 {rc['latency_p50_ms']:.2f} ms")
         # vsc_run pins a real-time run to one CPU (--cpu auto): the same unpinned
         ru, _ = loop(tmp, 'realtime_unpinned', seconds, '--mode', 'realtime', '--cpu', 'none')
         lat_u = [x * 1e3 for x in ru.latencies]
