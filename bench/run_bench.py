@@ -242,6 +242,27 @@ def main() -> int:
             'ticks', None)
         row('4. real-time messaging ceiling: latency p99', 'info', rc['latency_p99_ms'], 'ms',
             None, f"p50 {rc['latency_p50_ms']:.2f} ms")
+        # where a period goes (bench/realtime_budget.py), a shorter run of its own
+        from realtime_budget import budget
+        bud = budget(10.0 * scale, _domain())
+        for name, what in (('tick', "the plant's tick (publishes the prepared state)"),
+                           ('chain', 'tick end -> brake callback: DDS, controller, allocator'),
+                           ('answer', 'brake callback: next period, its messages, recorder'),
+                           ('busy', 'tick start -> end of its answer (> 1 ms: next tick late)')):
+            q = bud[name]
+            row(f'4. realtime period budget: {name}, p50', 'info', q['p50'], 'ms', None,
+                f"{what}; p90 {q['p90']:.3f}, p99 {q['p99']:.3f} ms")
+        parts = ', '.join(f"{n} {bud[n]['p50']:.3f}" for n in ('advance', 'state_messages', 'poll'))
+        print(f"   the answer's parts, p50 [ms]: {parts}; that run: "
+              f"{bud['run']['late_answers']} late answers, {bud['run']['dropped_ticks']} dropped "
+              f"ticks in {10.0 * scale:.0f} s", flush=True)
+        rows[-1]['note'] += f"; the answer's parts, p50 [ms]: {parts}"
+        rn, _ = loop(tmp, 'realtime_numba', seconds, '--mode', 'realtime', '--backend', 'numba')
+        lat_n = [x * 1e3 for x in rn.latencies]
+        row('4. the same, backend numba: states without answer in time', 'info',
+            rn.late_answers, 'steps', None,
+            f'{rn.skipped_ticks} ticks dropped; p50 {percentile(lat_n, 50):.2f} ms')
+        row('4. backend numba: loop latency p99', 'info', percentile(lat_n, 99), 'ms', None)
         # vsc_run pins a real-time run to one CPU (--cpu auto): the same unpinned
         ru, _ = loop(tmp, 'realtime_unpinned', seconds, '--mode', 'realtime', '--cpu', 'none')
         lat_u = [x * 1e3 for x in ru.latencies]

@@ -1,0 +1,124 @@
+"""Where a period of the real-time loop goes: a 1 kHz real-time run in one process (as
+``vsc_run --mode realtime`` runs it, pinned by ``--cpu auto``) with a timer around the
+plant's callbacks and the parts of its answer callback.
+
+Per period, in order on the loop's CPU:
+
+- ``tick``: the plant's timer callback (it publishes the state prepared on the last answer;
+  after a late answer it also integrates the period and serializes the state);
+- ``chain``: from the end of the tick to the start of the plant's brake callback: DDS, the
+  executor, the controller's and the allocator's callbacks and their publishes;
+- ``answer``: the plant's brake callback, which integrates the next period (``advance``),
+  serializes its state (``state_messages``) and lets the recorder take and hand on what
+  arrived (``poll``, ``vsc_run``'s after-answer hook);
+- ``busy``: from the start of a tick to the end of the answer to it. Above one period, the
+  next tick starts late.
+
+The timers wrap the classes' methods for the run (restored after); each adds well under a
+microsecond per call. ``make bench`` prints these as information; on its own::
+
+    .venv/bin/python bench/realtime_budget.py [--seconds 10] [--backend python|numba]
+"""
+from __future__ import annotations
+
+import argparse
+import bisect
+import contextlib
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Iterator
+
+from vsc_bringup import recorder as recorder_module
+from vsc_bringup.dds import local_environment
+from vsc_bringup.domains import own_domain_id
+from vsc_bringup.run import run_scenario
+from vsc_plant import node as plant_node
+from vsc_plant import sim as plant_sim
+
+#: (class, method, name of its figure) of the timed calls
+TIMED = ((plant_node.PlantNode, '_on_realtime_tick', 'tick'),
+         (plant_node.PlantNode, '_on_brake', 'answer'),
+         (plant_sim.PlantSim, 'advance', 'advance'),
+         (plant_node.PlantNode, 'state_messages', 'state_messages'),
+         (recorder_module.Recorder, 'poll', 'poll'))
+
+
+@contextlib.contextmanager
+def _timed() -> Iterator[dict[str, list[tuple[float, float]]]]:
+    """Wrap the TIMED methods; yields figure -> [(start, end)] of every call (perf_counter)."""
+    spans: dict[str, list[tuple[float, float]]] = {name: [] for _, _, name in TIMED}
+    clock = time.perf_counter
+    saved = []
+
+    def wrapped(orig, record):
+        def call(self, *args):
+            start = clock()
+            try:
+                return orig(self, *args)
+            finally:
+                record((start, clock()))
+        return call
+
+    for cls, method, name in TIMED:
+        orig = cls.__dict__[method]
+        saved.append((cls, method, orig))
+        setattr(cls, method, wrapped(orig, spans[name].append))
+    try:
+        yield spans
+    finally:
+        for cls, method, orig in saved:
+            setattr(cls, method, orig)
+
+
+def _quantiles_ms(values: list[float]) -> dict[str, float]:
+    v = sorted(values)
+    if not v:
+        return {'n': 0, 'p50': float('nan'), 'p90': float('nan'), 'p99': float('nan')}
+    pick = lambda q: 1e3 * v[int(q * (len(v) - 1))]   # noqa: E731
+    return {'n': len(v), 'p50': pick(0.5), 'p90': pick(0.9), 'p99': pick(0.99)}
+
+
+def budget(seconds: float, domain_id: int, *extra: str) -> dict[str, dict[str, float]]:
+    """Quantiles [ms] of each figure of the module docstring over a real-time run of
+    ``seconds``, plus the run's late answers and dropped ticks (figure ``run``)."""
+    with tempfile.TemporaryDirectory(prefix='vsc_budget_') as tmp, _timed() as spans:
+        result = run_scenario(['--scenario', 'paper_step', '--gains', 'tuned', '--duration',
+                               str(seconds), '--mode', 'realtime', '--bag',
+                               str(Path(tmp) / 'bag'), '--progress', '0', '--domain-id',
+                               str(domain_id), *extra])
+    ticks, answers = spans['tick'], spans['answer']
+    starts = [a for a, _ in answers]
+    chain, busy = [], []
+    for start, end in ticks:
+        i = bisect.bisect_left(starts, end)          # the first answer after this tick
+        if i < len(answers):
+            chain.append(answers[i][0] - end)
+            busy.append(answers[i][1] - start)
+    out = {name: _quantiles_ms([b - a for a, b in spans[name]]) for _, _, name in TIMED}
+    out['chain'] = _quantiles_ms(chain)
+    out['busy'] = _quantiles_ms(busy)
+    out['run'] = {'late_answers': result.late_answers, 'dropped_ticks': result.skipped_ticks}
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--seconds', type=float, default=10.0)
+    ap.add_argument('--backend', choices=('python', 'numba'), default='python')
+    args = ap.parse_args()
+    local_environment(os.environ)   # before the first participant (vsc_bringup.dds)
+    own_domain_id()                 # ROS_DOMAIN_ID, else one claimed for this run
+    res = budget(args.seconds, int(os.environ['ROS_DOMAIN_ID']), '--backend', args.backend)
+    run = res.pop('run')
+    for name in ('tick', 'chain', 'answer', 'advance', 'state_messages', 'poll', 'busy'):
+        q = res[name]
+        print(f"{name:15s} n {q['n']:6d}   p50 {q['p50']:.3f}   p90 {q['p90']:.3f}   "
+              f"p99 {q['p99']:.3f} ms")
+    print(f"{run['late_answers']} late answers, {run['dropped_ticks']} dropped ticks")
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
