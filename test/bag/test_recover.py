@@ -18,9 +18,10 @@ from mcap.opcode import Opcode
 serialization = pytest.importorskip('rclpy.serialization')
 from test_writer import TYPES, make_messages, share_json_hash, write_bag  # noqa: E402
 
-from vsc_bringup.bag import cli  # noqa: E402
+from vsc_bringup.bag import BagWriter, cli, header_stamp_ns  # noqa: E402
 from vsc_bringup.bag.reader import read_run_info, read_with_mcap, read_with_rosbags  # noqa: E402
 from vsc_bringup.bag.recover import default_output, recover  # noqa: E402
+from vsc_plant.ros_common import STREAM_QOS  # noqa: E402
 
 
 @pytest.fixture(scope='module')
@@ -153,3 +154,30 @@ def test_a_service_event_topic_is_recovered_not_taken_for_a_cut(tmp_path):
     report = recover(src, tmp_path / 'out')
     assert report.complete and report.stopped is None, report.summary()
     assert report.counts == {'/clock': 100, '/add/_service_event': 100}
+
+
+def test_cli_info_decode_names_the_messages_that_do_not_decode(intact, tmp_path, capsys):
+    """info --decode reads every message: the intact bag decodes whole; a bag holding one
+    odometry cut to 60 bytes (as the recorder would take it from a foreign publisher) is
+    complete and consistent for plain info, and --decode names that message."""
+    path, messages = intact
+    assert cli.main(['info', '--decode', str(path)]) == 0
+    out = capsys.readouterr().out
+    assert f'Decoded:           {len(messages)} of {len(messages)} messages' in out
+    assert 'Undecodable' not in out
+
+    good = [serialization.serialize_message(m) for topic, m, _t in messages[:8]
+            if topic == '/vsc/odom']
+    bag = tmp_path / 'foreign'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/vsc/odom', TYPES['/vsc/odom'], STREAM_QOS)
+        for data in good:
+            writer.write('/vsc/odom', data, header_stamp_ns(data))
+        cut = good[0][:60]
+        writer.write('/vsc/odom', cut, header_stamp_ns(cut))
+    assert cli.main(['info', str(bag)]) == 0           # the bag itself is sound
+    assert 'Decoded' not in capsys.readouterr().out
+    assert cli.main(['info', '--decode', str(bag)]) == 1
+    out = capsys.readouterr().out
+    assert f'Decoded:           {len(good)} of {len(good) + 1} messages' in out
+    assert '/vsc/odom | Undecodable: 1 (first: ' in out

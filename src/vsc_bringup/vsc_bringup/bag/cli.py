@@ -1,11 +1,15 @@
 """``vsc_bag``: look into and repair the stack's bags without a ROS install (no rclpy).
 
-    vsc_bag info BAG                      # like `ros2 bag info`, plus the stored run info
+    vsc_bag info BAG [--decode]           # like `ros2 bag info`, plus the stored run info
     vsc_bag recover FILE_OR_DIR [--out DIR]
 
 ``info`` reads ``metadata.yaml`` and the MCAP summary and says whether they agree; for a
 file without a summary (a killed recorder) it counts what a streaming reader can still read
-and points to ``recover``. ``recover`` writes a new, complete bag folder (default: a sibling
+and points to ``recover``. With ``--decode`` it also decodes every message of a complete
+bag with the definitions stored in it (``mcap_ros2``) and names the topics whose messages do
+not decode: the recorder writes the bytes it takes and does not judge them, so a malformed
+message from a foreign publisher is in the bag as it came (a report skips it with a note,
+``vsc_replay`` sends it as it came, and the nodes refuse it). ``recover`` writes a new, complete bag folder (default: a sibling
 ``<bag>_recovered``) and never modifies its input.
 
 Exit status: 0 on success, 1 when the bag is incomplete or cannot be read, 2 on bad usage.
@@ -18,7 +22,7 @@ import sys
 from pathlib import Path
 from typing import Sequence, TextIO
 
-from .reader import mcap_path, read_metadata_records, read_metadata_yaml
+from .reader import decode_check, mcap_path, read_metadata_records, read_metadata_yaml
 from .recover import recover
 from .writer import RUN_METADATA_NAME, BagError
 
@@ -70,8 +74,9 @@ def _summary(path: Path):  # noqa: ANN202 - mcap.summary.Summary | None
         return None
 
 
-def info(bag: Path, out: TextIO | None = None) -> int:
-    """Print what a bag holds (to ``out``, default stdout); 0 if complete and consistent."""
+def info(bag: Path, out: TextIO | None = None, decode: bool = False) -> int:
+    """Print what a bag holds (to ``out``, default stdout); 0 if complete and consistent
+    (and, with ``decode``, every message decodes as its type)."""
     out = sys.stdout if out is None else out
     bag = Path(bag)
     path = mcap_path(bag)
@@ -127,6 +132,17 @@ def info(bag: Path, out: TextIO | None = None) -> int:
         params = run.get('parameters', '')
         print(f'Run parameters:    {len(params.splitlines())} lines of YAML '
               f'(vsc_bringup.bag.reader.read_run_parameters)', file=out)
+    if decode:
+        checked = decode_check(path)
+        decoded = sum(ok for ok, _bad, _first in checked.values())
+        bad = {topic: entry for topic, entry in checked.items() if entry[1]}
+        failed = sum(entry[1] for entry in bad.values())
+        print(f'Decoded:           {decoded} of {decoded + failed} messages '
+              f'(mcap_ros2, with the definitions in the bag)', file=out)
+        for topic, (_ok, n_bad, first) in bad.items():
+            print(f'  {topic} | Undecodable: {n_bad} (first: {first})', file=out)
+        if bad:
+            status = 1
     return status
 
 
@@ -136,6 +152,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest='command', required=True)
     p_info = sub.add_parser('info', help='show what a bag holds')
     p_info.add_argument('bag', type=Path, help='bag folder or .mcap file')
+    p_info.add_argument('--decode', action='store_true',
+                        help='also decode every message and name the topics whose messages '
+                             'do not decode (reads the whole bag)')
     p_rec = sub.add_parser('recover', help='rewrite a cut-off MCAP into a complete bag')
     p_rec.add_argument('source', type=Path, help='the .mcap file or its bag folder')
     p_rec.add_argument('--out', type=Path, default=None,
@@ -143,7 +162,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         if args.command == 'info':
-            return info(args.bag)
+            return info(args.bag, decode=args.decode)
         report = recover(args.source, args.out)
         print(report.summary())
         return 0

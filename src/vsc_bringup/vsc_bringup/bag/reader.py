@@ -13,14 +13,14 @@ stored by the recorder (metadata record ``vsc_run``) come back with :func:`read_
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 import yaml
 
 from .writer import RUN_METADATA_NAME
 
 __all__ = ['mcap_path', 'read_metadata_yaml', 'read_with_rosbags', 'read_with_mcap',
-           'read_metadata_records', 'read_run_info', 'read_run_parameters']
+           'decode_check', 'read_metadata_records', 'read_run_info', 'read_run_parameters']
 
 Messages = dict[str, list[tuple[int, Any]]]
 
@@ -75,6 +75,41 @@ def read_with_rosbags(bag_dir: Path | str) -> Messages:
     return _sorted(out)
 
 
+def _iter_decoded(bag: Path | str, topics: Sequence[str] | None,
+                  on_error: Callable[[str, Exception], None] | None
+                  ) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log time [ns], decoded message) in file order, decoded by ``mcap`` +
+    ``mcap_ros2`` with the bag's own schemas; first (topic, 0, None) for each topic of the
+    summary. A message that does not decode raises, or with ``on_error`` is passed to it
+    (topic, the decoder's exception) and skipped."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
+    with open(mcap_path(bag), 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        if summary is not None:
+            for channel in summary.channels.values():
+                if topics is None or channel.topic in topics:
+                    yield channel.topic, 0, None
+        for schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics is not None else None, log_time_order=False):
+            decode = decoders.get(channel.id)
+            if decode is None:
+                decode = decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                    schema)
+            try:
+                decoded = decode(message.data)
+            except Exception as err:                # noqa: BLE001 - any decoder failure
+                if on_error is None:
+                    raise
+                on_error(channel.topic, err)
+                continue
+            yield channel.topic, message.log_time, decoded
+
+
 def read_with_mcap(bag: Path | str, *, topics: Sequence[str] | None = None,
                    undecodable: dict[str, int] | None = None) -> Messages:
     """Every message of a bag (folder or .mcap file), decoded by ``mcap`` + ``mcap_ros2``
@@ -85,34 +120,34 @@ def read_with_mcap(bag: Path | str, *, topics: Sequence[str] | None = None,
     ``undecodable`` is given: then it is skipped and counted there by topic, and the rest of
     the bag is read (a report of a run then still has its run).
     """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    def count(topic: str, _err: Exception) -> None:
+        undecodable[topic] = undecodable.get(topic, 0) + 1
 
-    factory = DecoderFactory()
-    decoders: dict[int, Any] = {}
     out: Messages = {}
-    with open(mcap_path(bag), 'rb') as stream:
-        reader = make_reader(stream)
-        summary = reader.get_summary()
-        if summary is not None:
-            for channel in summary.channels.values():
-                if topics is None or channel.topic in topics:
-                    out.setdefault(channel.topic, [])
-        for schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics is not None else None, log_time_order=False):
-            decode = decoders.get(channel.id)
-            if decode is None:
-                decode = decoders[channel.id] = factory.decoder_for(channel.message_encoding,
-                                                                    schema)
-            try:
-                decoded = decode(message.data)
-            except Exception:                       # noqa: BLE001 - any decoder failure
-                if undecodable is None:
-                    raise
-                undecodable[channel.topic] = undecodable.get(channel.topic, 0) + 1
-                continue
-            out.setdefault(channel.topic, []).append((message.log_time, decoded))
+    for topic, log_time, decoded in _iter_decoded(
+            bag, topics, None if undecodable is None else count):
+        items = out.setdefault(topic, [])
+        if decoded is not None:
+            items.append((log_time, decoded))
     return _sorted(out)
+
+
+def decode_check(bag: Path | str) -> dict[str, tuple[int, int, str | None]]:
+    """Decode every message of a bag without keeping it (bounded memory): per topic
+    (messages decoded, messages that do not decode, the first decoder error or None)."""
+    found: dict[str, list] = {}
+
+    def failed(topic: str, err: Exception) -> None:
+        entry = found.setdefault(topic, [0, 0, None])
+        entry[1] += 1
+        if entry[2] is None:
+            entry[2] = f'{type(err).__name__}: {err}'.strip()
+
+    for topic, _log_time, decoded in _iter_decoded(bag, None, failed):
+        entry = found.setdefault(topic, [0, 0, None])
+        if decoded is not None:
+            entry[0] += 1
+    return {topic: (ok, bad, first) for topic, (ok, bad, first) in found.items()}
 
 
 def iter_raw(bag: Path | str, topics: Sequence[str] | None = None
