@@ -181,3 +181,35 @@ def test_cli_info_decode_names_the_messages_that_do_not_decode(intact, tmp_path,
     out = capsys.readouterr().out
     assert f'Decoded:           {len(good)} of {len(good) + 1} messages' in out
     assert '/vsc/odom | Undecodable: 1 (first: ' in out
+    # an incomplete bag is not decoded: it says so and points to recover
+    data = (path / 'run_0.mcap').read_bytes()
+    (tmp_path / 'killed').mkdir()
+    (tmp_path / 'killed' / 'killed_0.mcap').write_bytes(data[:len(data) // 2])
+    assert cli.main(['info', '--decode', str(tmp_path / 'killed')]) == 1
+    out = capsys.readouterr().out
+    assert 'INCOMPLETE' in out and 'Decoded:           not checked' in out
+
+
+def test_decode_check_counts_channels_without_a_decoder(tmp_path):
+    """A channel whose schema does not parse and one in another encoding: every message of
+    each is counted as undecodable with the reason, and the check does not raise."""
+    from mcap.writer import Writer
+
+    from vsc_bringup.bag.reader import decode_check
+    path = tmp_path / 'odd.mcap'
+    with open(path, 'wb') as stream:
+        writer = Writer(stream)
+        writer.start(profile='ros2', library='test')
+        broken = writer.register_schema(name='pkg/msg/Broken', encoding='ros2msg',
+                                        data=b'float64 x\nnot a field line at all !!\n')
+        writer.register_channel('/broken', 'cdr', broken)
+        writer.register_channel('/json', 'json', 0)
+        for i in range(3):
+            writer.add_message(1, i, b'\x00\x01\x00\x00' + bytes(8), i)
+            writer.add_message(2, i, b'{"x": 1}', i)
+        writer.finish()
+    checked = decode_check(path)
+    assert checked.keys() == {'/broken', '/json'}
+    assert checked['/broken'][:2] == (0, 3) and checked['/json'][:2] == (0, 3)
+    assert "message encoding 'json'" in checked['/json'][2]
+    assert checked['/broken'][2]                      # the parser's own reason

@@ -100,6 +100,9 @@ def info(bag: Path, out: TextIO | None = None, decode: bool = False) -> int:
         for topic, count in counts.items():
             print(f'  {topic} | Count: {count}', file=out)
         print(f'Repair with:       vsc_bag recover {bag}', file=out)
+        if decode:
+            print('Decoded:           not checked (an incomplete bag: recover it, then '
+                  'check the recovered one)', file=out)
         return 1
     print(f'Storage id:        {meta["storage_identifier"]}', file=out)
     print(f'ROS Distro:        {meta.get("ros_distro", "")}', file=out)

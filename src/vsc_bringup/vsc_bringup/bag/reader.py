@@ -81,7 +81,8 @@ def _iter_decoded(bag: Path | str, topics: Sequence[str] | None,
     """(topic, log time [ns], decoded message) in file order, decoded by ``mcap`` +
     ``mcap_ros2`` with the bag's own schemas; first (topic, 0, None) for each topic of the
     summary. A message that does not decode raises, or with ``on_error`` is passed to it
-    (topic, the decoder's exception) and skipped."""
+    (topic, the decoder's exception) and skipped; so is every message of a channel that has
+    no decoder (no schema, an encoding other than CDR, a schema that does not parse)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -98,9 +99,10 @@ def _iter_decoded(bag: Path | str, topics: Sequence[str] | None,
                 topics=list(topics) if topics is not None else None, log_time_order=False):
             decode = decoders.get(channel.id)
             if decode is None:
-                decode = decoders[channel.id] = factory.decoder_for(channel.message_encoding,
-                                                                    schema)
+                decode = decoders[channel.id] = _decoder(factory, channel, schema)
             try:
+                if isinstance(decode, Exception):
+                    raise decode
                 decoded = decode(message.data)
             except Exception as err:                # noqa: BLE001 - any decoder failure
                 if on_error is None:
@@ -108,6 +110,19 @@ def _iter_decoded(bag: Path | str, topics: Sequence[str] | None,
                 on_error(channel.topic, err)
                 continue
             yield channel.topic, message.log_time, decoded
+
+
+def _decoder(factory: Any, channel: Any, schema: Any) -> Callable[[bytes], Any] | Exception:
+    """The channel's decoder, or the exception that says why it has none."""
+    try:
+        decode = factory.decoder_for(channel.message_encoding, schema)
+    except Exception as err:                        # noqa: BLE001 - a schema that does not parse
+        return err
+    if decode is None:
+        return ValueError(f'no ROS 2 decoder for {channel.topic}: message encoding '
+                          f'{channel.message_encoding!r}, schema '
+                          f'{getattr(schema, "encoding", None)!r}')
+    return decode
 
 
 def read_with_mcap(bag: Path | str, *, topics: Sequence[str] | None = None,
@@ -141,7 +156,10 @@ def decode_check(bag: Path | str) -> dict[str, tuple[int, int, str | None]]:
         entry = found.setdefault(topic, [0, 0, None])
         entry[1] += 1
         if entry[2] is None:
-            entry[2] = f'{type(err).__name__}: {err}'.strip()
+            kind = type(err)
+            name = (kind.__name__ if kind.__module__ == 'builtins'
+                    else f'{kind.__module__}.{kind.__name__}')
+            entry[2] = f'{name}: {err}'.strip()
 
     for topic, _log_time, decoded in _iter_decoded(bag, None, failed):
         entry = found.setdefault(topic, [0, 0, None])
