@@ -6,23 +6,25 @@ Per period, in order on the loop's CPU:
 
 - ``tick``: the plant's timer callback (it publishes the state prepared on the last answer;
   after a late answer it also integrates the period and serializes the state);
-- ``chain``: from the end of the tick to the start of the plant's brake callback: DDS, the
-  executor, the controller's and the allocator's callbacks and their publishes;
+- ``chain``: from the end of the tick to the start of the brake callback that answers the
+  state it published (matched by stamp, late answers included): DDS, the executor, the
+  controller's and the allocator's callbacks and their publishes;
 - ``answer``: the plant's brake callback, which integrates the next period (``advance``),
   serializes its state (``state_messages``) and lets the recorder take and hand on what
-  arrived (``poll``, ``vsc_run``'s after-answer hook);
-- ``busy``: from the start of a tick to the end of the answer to it. Above one period, the
-  next tick starts late.
+  arrived (``poll``, ``vsc_run``'s after-answer hook); the three parts are timed inside it
+  only (the recorder's own timer polls too, and a tick after a late answer integrates);
+- ``busy``: from the start of a tick to the end of the answer to its state. Above one
+  period, the next tick starts late (or its answer is late).
 
-The timers wrap the classes' methods for the run (restored after); each adds well under a
-microsecond per call. ``make bench`` prints these as information; on its own::
+The spans are wall time: they include any time the loop's thread was not running (the
+host's scheduling), which they cannot tell from work. The timers wrap the classes' methods
+for the run (restored after); each adds well under a microsecond per call. ``make bench`` prints these as information; on its own::
 
     .venv/bin/python bench/realtime_budget.py [--seconds 10] [--backend python|numba]
 """
 from __future__ import annotations
 
 import argparse
-import bisect
 import contextlib
 import os
 import tempfile
@@ -37,34 +39,65 @@ from vsc_bringup.run import run_scenario
 from vsc_plant import node as plant_node
 from vsc_plant import sim as plant_sim
 
-#: (class, method, name of its figure) of the timed calls
-TIMED = ((plant_node.PlantNode, '_on_realtime_tick', 'tick'),
-         (plant_node.PlantNode, '_on_brake', 'answer'),
-         (plant_sim.PlantSim, 'advance', 'advance'),
+#: the parts of the brake callback timed (class, method, figure): counted inside it only
+#: (the recorder's timer polls too, and a tick integrates and serializes after a late answer)
+PARTS = ((plant_sim.PlantSim, 'advance', 'advance'),
          (plant_node.PlantNode, 'state_messages', 'state_messages'),
          (recorder_module.Recorder, 'poll', 'poll'))
 
 
 @contextlib.contextmanager
-def _timed() -> Iterator[dict[str, list[tuple[float, float]]]]:
-    """Wrap the TIMED methods; yields figure -> [(start, end)] of every call (perf_counter)."""
-    spans: dict[str, list[tuple[float, float]]] = {name: [] for _, _, name in TIMED}
+def _timed() -> Iterator[dict[str, list]]:
+    """Wrap the plant's tick and brake callbacks and the PARTS for the run; yields figure ->
+    list: ``tick`` (start, end, the stamp the tick published), ``answer`` (start, end, the
+    stamp it applied; refused answers are left out), each part's durations [s]."""
+    spans: dict[str, list] = {'tick': [], 'answer': [], **{name: [] for *_, name in PARTS}}
     clock = time.perf_counter
+    inside = [False]                     # in a brake callback
     saved = []
 
-    def wrapped(orig, record):
-        def call(self, *args):
-            start = clock()
-            try:
-                return orig(self, *args)
-            finally:
-                record((start, clock()))
-        return call
-
-    for cls, method, name in TIMED:
+    def replace(cls, method, make):
         orig = cls.__dict__[method]
         saved.append((cls, method, orig))
-        setattr(cls, method, wrapped(orig, spans[name].append))
+        setattr(cls, method, make(orig))
+
+    def tick(orig):
+        def call(self):
+            before, start = self._awaiting, clock()
+            orig(self)
+            if self._awaiting != before:             # it published a state
+                spans['tick'].append((start, clock(), self._awaiting))
+        return call
+
+    def answer(orig):
+        def call(self, data):
+            before, start = self._newest_stamp, clock()
+            inside[0] = True
+            try:
+                orig(self, data)
+            finally:
+                inside[0] = False
+            if self._newest_stamp != before:         # an answer applied
+                spans['answer'].append((start, clock(), self._newest_stamp))
+        return call
+
+    def part(record):
+        def make(orig):
+            def call(self, *args):
+                if not inside[0]:
+                    return orig(self, *args)
+                start = clock()
+                try:
+                    return orig(self, *args)
+                finally:
+                    record(clock() - start)
+            return call
+        return make
+
+    replace(plant_node.PlantNode, '_on_realtime_tick', tick)
+    replace(plant_node.PlantNode, '_on_brake', answer)
+    for cls, method, name in PARTS:
+        replace(cls, method, part(spans[name].append))
     try:
         yield spans
     finally:
@@ -88,18 +121,21 @@ def budget(seconds: float, domain_id: int, *extra: str) -> dict[str, dict[str, f
                                str(seconds), '--mode', 'realtime', '--bag',
                                str(Path(tmp) / 'bag'), '--progress', '0', '--domain-id',
                                str(domain_id), *extra])
-    ticks, answers = spans['tick'], spans['answer']
-    starts = [a for a, _ in answers]
+    # each answer with the tick that published the state it answers (by stamp), late ones
+    # included; a state never answered (or whose answer was refused) has no span
+    published = {stamp: (start, end) for start, end, stamp in spans['tick']}
     chain, busy = [], []
-    for start, end in ticks:
-        i = bisect.bisect_left(starts, end)          # the first answer after this tick
-        if i < len(answers):
-            chain.append(answers[i][0] - end)
-            busy.append(answers[i][1] - start)
-    out = {name: _quantiles_ms([b - a for a, b in spans[name]]) for _, _, name in TIMED}
-    out['chain'] = _quantiles_ms(chain)
-    out['busy'] = _quantiles_ms(busy)
-    out['run'] = {'late_answers': result.late_answers, 'dropped_ticks': result.skipped_ticks}
+    for start, end, stamp in spans['answer']:
+        sent = published.get(stamp)
+        if sent is not None:
+            chain.append(start - sent[1])
+            busy.append(end - sent[0])
+    out = {'tick': _quantiles_ms([end - start for start, end, _ in spans['tick']]),
+           'answer': _quantiles_ms([end - start for start, end, _ in spans['answer']]),
+           'chain': _quantiles_ms(chain), 'busy': _quantiles_ms(busy),
+           **{name: _quantiles_ms(spans[name]) for *_, name in PARTS}}
+    out['run'] = {'late_answers': result.late_answers, 'dropped_ticks': result.skipped_ticks,
+                  'published': len(published), 'unanswered': len(published) - len(busy)}
     return out
 
 
@@ -116,7 +152,9 @@ def main() -> int:
         q = res[name]
         print(f"{name:15s} n {q['n']:6d}   p50 {q['p50']:.3f}   p90 {q['p90']:.3f}   "
               f"p99 {q['p99']:.3f} ms")
-    print(f"{run['late_answers']} late answers, {run['dropped_ticks']} dropped ticks")
+    print(f"{run['late_answers']} late answers, {run['dropped_ticks']} dropped ticks; "
+          f"{run['unanswered']} of {run['published']} published states without an answer "
+          "applied (no span)")
     return 0
 
 

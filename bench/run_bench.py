@@ -253,10 +253,11 @@ def main() -> int:
             row(f'4. realtime period budget: {name}, p50', 'info', q['p50'], 'ms', None,
                 f"{what}; p90 {q['p90']:.3f}, p99 {q['p99']:.3f} ms")
         parts = ', '.join(f"{n} {bud[n]['p50']:.3f}" for n in ('advance', 'state_messages', 'poll'))
-        print(f"   the answer's parts, p50 [ms]: {parts}; that run: "
-              f"{bud['run']['late_answers']} late answers, {bud['run']['dropped_ticks']} dropped "
-              f"ticks in {10.0 * scale:.0f} s", flush=True)
-        rows[-1]['note'] += f"; the answer's parts, p50 [ms]: {parts}"
+        run_b = bud['run']
+        that_run = (f"that run: {run_b['late_answers']} late answers, {run_b['dropped_ticks']} "
+                    f"dropped ticks in {10.0 * scale:.0f} s")
+        print(f"   the answer's parts, p50 [ms]: {parts}; {that_run}", flush=True)
+        rows[-1]['note'] += f"; the answer's parts, p50 [ms]: {parts}; {that_run}"
         rn, _ = loop(tmp, 'realtime_numba', seconds, '--mode', 'realtime', '--backend', 'numba')
         lat_n = [x * 1e3 for x in rn.latencies]
         row('4. the same, backend numba: states without answer in time', 'info',
