@@ -68,8 +68,8 @@ class StubPlant(Node):
                          (wire.odometry_encoder(itf.ODOM_FRAME, itf.BASE_FRAME), 13),
                          (wire.imu_encoder(itf.BASE_FRAME), 10),
                          (wire.joint_state_encoder(itf.BASE_FRAME, names), 3 * n)]
-        self.create_subscription(JointState, itf.BRAKE_TORQUE, self.on_brake, STREAM_QOS,
-                                 raw=raw)
+        self.sub_brake = self.create_subscription(JointState, itf.BRAKE_TORQUE, self.on_brake,
+                                                  STREAM_QOS, raw=raw)
 
     def publish(self):
         ns = self.k * 1_000_000
@@ -204,7 +204,8 @@ class RawSink(Node):
 def _stub_loop(steps: int, domain_id: int | None, executor: str, transport: str,
                period: float | None = None) -> Iterator[tuple[StubPlant, object, object]]:
     """The four stub nodes on one executor of a fresh context, the plant's state topics
-    matched by the three subscribers (or 10 s passed); yields (plant, executor, context)."""
+    matched by the three subscribers and its brake topic by the allocator (or 10 s passed);
+    yields (plant, executor, context)."""
     raw = {'wire': True, 'typed': False}[transport]
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx, **({'domain_id': domain_id} if domain_id is not None else {}))
@@ -218,7 +219,8 @@ def _stub_loop(steps: int, domain_id: int | None, executor: str, transport: str,
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline and not (
                 plant.pubs[1].get_subscription_count() >= 3
-                and plant.pubs[0].get_subscription_count() >= 3):
+                and plant.pubs[0].get_subscription_count() >= 3
+                and plant.sub_brake.get_publisher_count() >= 1):
             ex.spin_once(timeout_sec=0.01)
         yield plant, ex, ctx
     finally:
