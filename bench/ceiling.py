@@ -22,7 +22,6 @@ where it has late answers, the real loop cannot have none.
 from __future__ import annotations
 
 import contextlib
-import statistics
 import time
 from typing import Iterator
 
@@ -39,6 +38,7 @@ from sensor_msgs.msg import Imu, JointState
 from vsc_bringup import affinity
 from vsc_plant import interface as itf
 from vsc_plant import wire
+from vsc_plant.node import next_call_ns, periods_between
 from vsc_plant.ros_common import STREAM_QOS, make_executor, spin_until_done
 
 
@@ -89,17 +89,14 @@ class StubPlant(Node):
         tick not answered) and the ticks rcl's timer dropped since the last one."""
         self._timer = self.create_timer(self.period, self.on_tick,
                                         clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self._next_due_ns = self._next_tick_ns()
+        self._next_due_ns = next_call_ns(self._timer)
         self.send()
-
-    def _next_tick_ns(self) -> int:
-        return time.monotonic_ns() + (self._timer.time_until_next_call() or 0)
 
     def on_tick(self):
         if self.done.done():
             return
-        next_ns = self._next_tick_ns()
-        due = max(round((next_ns - self._next_due_ns) / (self.period * 1e9)), 1)
+        next_ns = next_call_ns(self._timer)
+        due = periods_between(next_ns, self._next_due_ns, self.period * 1e9)
         self._next_due_ns = next_ns
         self.dropped_ticks += due - 1
         if self.answered != self.k:
@@ -254,12 +251,19 @@ def realtime_ceiling(seconds: float = 60.0, domain_id: int | None = None,
         with _stub_loop(steps, domain_id, executor, transport, period) as (plant, ex, ctx):
             plant.start_realtime()
             spin_until_done(ex, plant.done, ctx)
-            lat = sorted(plant.latencies)
+            q = quantiles_ms(plant.latencies)
             return {'ticks': plant.k, 'late_answers': plant.late_answers,
                     'dropped_ticks': plant.dropped_ticks,
-                    'latency_p50_ms': 1e3 * statistics.median(lat) if lat else float('nan'),
-                    'latency_p99_ms': (1e3 * lat[int(0.99 * (len(lat) - 1))] if lat
-                                       else float('nan'))}
+                    'latency_p50_ms': q['p50'], 'latency_p99_ms': q['p99']}
+
+
+def quantiles_ms(values: list[float]) -> dict[str, float]:
+    """n, and p50 / p90 / p99 in ms of durations in s (the value at the floor of the rank;
+    NaN for none)."""
+    v = sorted(values)
+    if not v:
+        return {'n': 0, 'p50': float('nan'), 'p90': float('nan'), 'p99': float('nan')}
+    return {'n': len(v), **{f'p{q}': 1e3 * v[int(q / 100 * (len(v) - 1))] for q in (50, 90, 99)}}
 
 
 if __name__ == '__main__':

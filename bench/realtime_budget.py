@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 from typing import Iterator
 
+from ceiling import quantiles_ms
 from vsc_bringup import recorder as recorder_module
 from vsc_bringup.dds import local_environment
 from vsc_bringup.domains import own_domain_id
@@ -105,14 +106,6 @@ def _timed() -> Iterator[dict[str, list]]:
             setattr(cls, method, orig)
 
 
-def _quantiles_ms(values: list[float]) -> dict[str, float]:
-    v = sorted(values)
-    if not v:
-        return {'n': 0, 'p50': float('nan'), 'p90': float('nan'), 'p99': float('nan')}
-    pick = lambda q: 1e3 * v[int(q * (len(v) - 1))]   # noqa: E731
-    return {'n': len(v), 'p50': pick(0.5), 'p90': pick(0.9), 'p99': pick(0.99)}
-
-
 def budget(seconds: float, domain_id: int, *extra: str) -> dict[str, dict[str, float]]:
     """Quantiles [ms] of each figure of the module docstring over a real-time run of
     ``seconds``, plus the run's late answers and dropped ticks (figure ``run``)."""
@@ -130,10 +123,10 @@ def budget(seconds: float, domain_id: int, *extra: str) -> dict[str, dict[str, f
         if sent is not None:
             chain.append(start - sent[1])
             busy.append(end - sent[0])
-    out = {'tick': _quantiles_ms([end - start for start, end, _ in spans['tick']]),
-           'answer': _quantiles_ms([end - start for start, end, _ in spans['answer']]),
-           'chain': _quantiles_ms(chain), 'busy': _quantiles_ms(busy),
-           **{name: _quantiles_ms(spans[name]) for *_, name in PARTS}}
+    out = {'tick': quantiles_ms([end - start for start, end, _ in spans['tick']]),
+           'answer': quantiles_ms([end - start for start, end, _ in spans['answer']]),
+           'chain': quantiles_ms(chain), 'busy': quantiles_ms(busy),
+           **{name: quantiles_ms(spans[name]) for *_, name in PARTS}}
     out['run'] = {'late_answers': result.late_answers, 'dropped_ticks': result.skipped_ticks,
                   'published': len(published), 'unanswered': len(published) - len(busy)}
     return out

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from vsc_plant import interface as itf
-from vsc_plant.node import PlantNode
+from vsc_plant.node import PlantNode, periods_between
 from vsc_plant.paramspec import ParameterError
 from vsc_plant.ros_common import STREAM_QOS, make_executor
 from vsc_plant.vehicle import G
@@ -521,3 +521,15 @@ def test_lockstep_refuses_an_answer_to_another_state_and_says_so(ros_context, ca
                 in err)
     finally:
         plant.destroy_node()
+
+
+def test_periods_between_counts_the_ticks_a_late_one_dropped():
+    """rcl's timer sets its next call to the next period still ahead: a next call one period
+    after the last is no drop, 3.4 periods after it is two dropped ticks (rounded to the
+    grid), and a reading split by preemption (0 or less) still counts the tick itself."""
+    period = 1_000_000
+    assert periods_between(5 * period, 4 * period, period) == 1
+    assert periods_between(4 * period + 3_400_000, 4 * period, period) == 3
+    assert periods_between(4 * period + 3_600_000, 4 * period, period) == 4
+    assert periods_between(4 * period, 4 * period, period) == 1
+    assert periods_between(3 * period, 4 * period, period) == 1

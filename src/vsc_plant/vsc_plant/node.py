@@ -115,6 +115,18 @@ WATCH_PERIOD = 0.002     # s (wall): lockstep start-up, timeout and free-running
 FREE_RUN_BURST = 5       # control periods per tick when no brake publisher is matched
 
 
+def next_call_ns(timer) -> int:
+    """Steady time [ns] of an rcl timer's next call (on its grid of whole periods)."""
+    return time.monotonic_ns() + (timer.time_until_next_call() or 0)
+
+
+def periods_between(next_ns: int, previous_ns: int, period_ns: float) -> int:
+    """Periods of a timer's grid from one next-call time to the next, at least 1: 1 when no
+    tick was dropped; rcl's timer drops the ticks that fall due while one is late (it sets
+    its next call to the next period still ahead), so after a late tick it is more."""
+    return max(round((next_ns - previous_ns) / period_ns), 1)
+
+
 class PlantNode(Node):
     """ROS wrapper of :class:`vsc_plant.sim.PlantSim` (see the module docstring)."""
 
@@ -441,7 +453,7 @@ class PlantNode(Node):
             if not self.peers_ready() and time.monotonic() - self._start_wall <= self.peer_wait:
                 return
             self._started = True
-            self._next_due_ns = self._next_tick_ns()
+            self._next_due_ns = next_call_ns(self._timer)
             self._publish_and_wait()
             return
         due, lost = self._periods_due()
@@ -462,10 +474,6 @@ class PlantNode(Node):
         self.skipped_ticks += done - 1 + lost
         self._publish_and_wait()
 
-    def _next_tick_ns(self) -> int:
-        """Steady time [ns] of the timer's next tick (on its grid of whole periods)."""
-        return time.monotonic_ns() + (self._timer.time_until_next_call() or 0)
-
     def _periods_due(self) -> tuple[int, int]:
         """(periods to integrate now, periods lost) since the last tick.
 
@@ -476,8 +484,8 @@ class PlantNode(Node):
         time falls behind by them). Each callback follows one call of the timer, so at least
         one period is due (a reading of the two clocks split by preemption could say 0).
         """
-        next_ns = self._next_tick_ns()
-        due = max(round((next_ns - self._next_due_ns) / self._period_ns), 1)
+        next_ns = next_call_ns(self._timer)
+        due = periods_between(next_ns, self._next_due_ns, self._period_ns)
         self._next_due_ns = next_ns
         lost = due - 1 - self._max_catch_up
         if lost <= 0:

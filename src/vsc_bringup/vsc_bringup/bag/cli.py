@@ -9,8 +9,8 @@ and points to ``recover``. With ``--decode`` it also decodes every message of a 
 bag with the definitions stored in it (``mcap_ros2``) and names the topics whose messages do
 not decode: the recorder writes the bytes it takes and does not judge them, so a malformed
 message from a foreign publisher is in the bag as it came (a report skips it with a note,
-``vsc_replay`` sends it as it came, and the nodes refuse it). ``recover`` writes a new, complete bag folder (default: a sibling
-``<bag>_recovered``) and never modifies its input.
+``vsc_replay`` sends it as it came, and the nodes refuse it). ``recover`` writes a new,
+complete bag folder (default: a sibling ``<bag>_recovered``) and never modifies its input.
 
 Exit status: 0 on success, 1 when the bag is incomplete or cannot be read, 2 on bad usage.
 """
